@@ -1,0 +1,64 @@
+//! Typed errors. Every public entry point returns one of these instead of panicking.
+
+/// A configuration figure is out of range.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// σv or σu is negative or not finite.
+    GyroNoise,
+    /// The star-tracker σ is not positive and finite.
+    StarSigma,
+    /// A vector sensor's σ is not positive and finite.
+    VectorSigma {
+        /// The sensor slot.
+        slot: u8,
+    },
+    /// A mounting matrix is not a proper rotation (orthonormal, det +1, to 1e-4).
+    Mounting {
+        /// The sensor slot.
+        slot: u8,
+    },
+    /// An initial 1σ is not positive and finite.
+    InitialSigma,
+    /// The NIS gate is not positive (infinity turns gating off).
+    Gate,
+    /// Latency, rate or step limit out of range.
+    Limits,
+    /// A covariance floor is not positive and finite.
+    Floor,
+}
+
+/// Why an input was refused. When a call returns an error the filter state is exactly
+/// what it was before the call.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum FilterError {
+    /// The filter has not been initialised yet.
+    NotInitialised,
+    /// An input held NaN or ±Inf.
+    NonFinite,
+    /// A vector or quaternion input had zero length.
+    ZeroLength,
+    /// The gyro rate exceeds the configured maximum.
+    RateOutOfRange,
+    /// The step is not positive or exceeds the configured maximum.
+    BadTimeStep,
+    /// A measurement names a vector-sensor slot that is not configured.
+    UnknownSensor {
+        /// The slot named.
+        slot: u8,
+    },
+    /// A measurement is time-tagged after the filter's current time.
+    FromTheFuture,
+    /// A measurement is older than the latency limit or the attitude history.
+    TooOld,
+    /// The two vectors given for initialisation are (nearly) parallel.
+    DegenerateGeometry,
+    /// Fewer measurements than the operation needs.
+    TooFewMeasurements,
+    /// A computation produced a non-finite or non-positive-definite result; the
+    /// measurement set was not applied.
+    Numerical,
+}

@@ -1,0 +1,54 @@
+//! Small fixed-size linear algebra helpers on top of nalgebra.
+
+/// 3-vector of f32.
+pub type Vec3 = nalgebra::Vector3<f32>;
+/// 3×3 matrix of f32.
+pub type Mat3 = nalgebra::Matrix3<f32>;
+/// 6-vector of f32 (the error state).
+pub type Vec6 = nalgebra::Vector6<f32>;
+/// 6×6 matrix of f32 (the error-state covariance).
+pub type Mat6 = nalgebra::Matrix6<f32>;
+/// 6×3 matrix of f32 (a gain or `P Hᵀ`).
+pub type Mat6x3 = nalgebra::Matrix6x3<f32>;
+
+/// Cross-product matrix `[v×]`, so that `[v×] u = v × u`.
+#[must_use]
+pub fn cross_matrix(v: &Vec3) -> Mat3 {
+    Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// The unit vector along `v`, or `None` if `v` is zero or not finite. Divides by the
+/// largest component first so that no finite input overflows or underflows.
+#[must_use]
+pub fn normalize3(v: &Vec3) -> Option<Vec3> {
+    if !v.iter().all(|c| c.is_finite()) {
+        return None;
+    }
+    let m = v.iter().fold(0.0f32, |m, c| m.max(libm::fabsf(*c)));
+    if m == 0.0 {
+        return None;
+    }
+    let s = v / m;
+    Some(s / libm::sqrtf(s.norm_squared()))
+}
+
+/// A matrix from a row-major array.
+#[must_use]
+pub fn mat3_from_rows(r: &[[f32; 3]; 3]) -> Mat3 {
+    Mat3::new(
+        r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
+    )
+}
+
+/// Inverse of a symmetric positive-definite 3×3 matrix, `None` if it is not (or is
+/// too ill-conditioned to invert in f32).
+#[must_use]
+pub fn spd_inverse3(s: &Mat3) -> Option<Mat3> {
+    let chol = nalgebra::Cholesky::new(*s)?;
+    let inv = chol.inverse();
+    if inv.iter().all(|c| c.is_finite()) {
+        Some(inv)
+    } else {
+        None
+    }
+}
