@@ -238,6 +238,24 @@ impl Mekf {
     /// state `δx`, then one reset. Measurements time-tagged earlier than the filter
     /// clock (up to [`FilterConfig::max_latency_s`]) are first carried forward to it.
     ///
+    /// Per measurement (residual `ν₀`, attitude block `H_α` of `H = [H_α 0]`):
+    ///
+    /// - star tracker: `ν₀ = 2·vec(δq)/δq4` with `δq = q_meas ⊗ q̂⁻¹` (to first order the
+    ///   SPEC's `2·vec(δq)`; this form is the one the reset undoes exactly, so a 30°
+    ///   initial error is removed in one update instead of leaving ~1° behind),
+    ///   `H_α = I`;
+    /// - vector sensor `i`: predicted `ĥ = Mᵢ A(q̂) r`, measured `b` (sensor frame, unit),
+    ///   `ν₀ = 2 (b (b·ĥ) − ĥ)/(1 + b·ĥ)` — the tangent-plane residual at `b` of length
+    ///   `2 tan(angle/2)` — and `H_α = [b×] Mᵢ`. To first order in the attitude error
+    ///   and noise this is SPEC §3's `Mᵢ [A(q̂) r ×]`, but its null space is the measured
+    ///   line of sight rather than the predicted one: from a large initial error,
+    ///   successive updates relinearised about a moving `ĥ` would otherwise make the
+    ///   rotation about the sensor axis look observable and collapse P around a wrong
+    ///   attitude.
+    ///
+    /// Then `innov = ν₀ − H δx`, `S = H P Hᵀ + R`, NIS `= innovᵀ S⁻¹ innov` against the
+    /// gate, `K = P Hᵀ S⁻¹`, `δx ← δx + K innov`, `P ← (I − KH) P (I − KH)ᵀ + K R Kᵀ`.
+    ///
     /// Either the whole set is checked and applied, or an error is returned and nothing
     /// changes. A measurement whose NIS exceeds the gate is counted, not applied.
     pub fn update(&mut self, set: &[Measurement]) -> Result<UpdateReport, FilterError> {
@@ -256,7 +274,8 @@ impl Mekf {
             // Innovation y − h(x̂) and the attitude block of H (H = [h_att 0]).
             let (innov0, h_att, r_var, sh) = match prepared {
                 Prepared::Star { q, extra_var } => (
-                    q.error_from(&st.q),
+                    // A residual beyond ~174° cannot be linearised: NaN fails the gate.
+                    q.gibbs_error_from(&st.q).unwrap_or(Vec3::repeat(f32::NAN)),
                     Mat3::identity(),
                     self.cfg.star_sigma_rad * self.cfg.star_sigma_rad + extra_var,
                     &mut health.star,
@@ -266,8 +285,8 @@ impl Mekf {
                     let ar = a_hat * r;
                     let sigma = self.vector_sigma(slot);
                     (
-                        b - m_i * ar,
-                        m_i * cross_matrix(&ar),
+                        tangent_residual(&b, &(m_i * ar)),
+                        cross_matrix(&b) * m_i,
                         sigma * sigma + extra_var,
                         &mut health.vector[slot],
                     )
@@ -288,10 +307,18 @@ impl Mekf {
             }
             let k = pht * s_inv;
             dx += k * innov;
-            // Joseph form (I−KH)P(I−KH)ᵀ + KRKᵀ, expanded with M = PHᵀ:
-            // P − K Mᵀ − M Kᵀ + K S Kᵀ.
-            let km = k * pht.transpose();
-            p = p - km - km.transpose() + k * innov_cov * k.transpose();
+            // Joseph form (I−KH)P(I−KH)ᵀ + KRKᵀ with R = r·I. Kept unexpanded: when a
+            // precise sensor meets a large prior (30° against 23″) the expanded form
+            // P − KHP − … cancels below f32 resolution, while (I−KH) → 0 here still
+            // leaves the correct K R Kᵀ.
+            let mut ikh = Mat6::identity();
+            let kh = k * h_att;
+            for i in 0..layout::N {
+                for j in 0..3 {
+                    ikh[(i, layout::ATT + j)] -= kh[(i, j)];
+                }
+            }
+            p = ikh * p * ikh.transpose() + k * k.transpose() * r_var;
             sh.used = sh.used.wrapping_add(1);
             report.used = report.used.saturating_add(1);
         }
@@ -449,6 +476,20 @@ impl Mekf {
             _ => Err(FilterError::TooOld),
         }
     }
+}
+
+/// The residual of a measured unit vector `b` against the predicted `h`, in the plane
+/// perpendicular to `h`: `2 (b − h (h·b)) / (1 + h·b)`, the direction from `h` towards
+/// `b` with length `2 tan(angle/2)`. To first order it is `b − h` less its (second-order)
+/// component along `h`, which `H = [h×] M` cannot explain; at any angle it is the
+/// rotation that the reset `normalise(q + ½ Ξ(q) δα)` applies to carry `h` onto `b`.
+/// NaN (so the gate rejects it) when `b` is within ~6° of `−h`.
+fn tangent_residual(b: &Vec3, h: &Vec3) -> Vec3 {
+    let c = h.dot(b);
+    if c < -0.995 {
+        return Vec3::repeat(f32::NAN);
+    }
+    (b * c - h) * (2.0 / (1.0 + c))
 }
 
 /// A 3-vector from an array, refusing NaN and ±Inf.

@@ -137,6 +137,20 @@ impl Quat {
         self.mul(&other.inverse()).canonical().v * 2.0
     }
 
+    /// Twice the Gibbs vector of `self ⊗ other⁻¹`: `2·vec(δq)/δq4`. To first order it
+    /// equals [`Quat::error_from`]; it is the residual that the filter's reset
+    /// `normalise(q + ½ Ξ(q) δα)` undoes exactly, whatever the angle. `None` when the
+    /// two rotations differ by more than ~174° (`δq4 < 0.05`).
+    #[must_use]
+    pub fn gibbs_error_from(&self, other: &Quat) -> Option<Vec3> {
+        let d = self.mul(&other.inverse()).canonical();
+        if d.w < 0.05 {
+            None
+        } else {
+            Some(d.v * (2.0 / d.w))
+        }
+    }
+
     /// The quaternion of a direction-cosine matrix `A` in this convention (Shepperd's
     /// method: the largest of the four squared components is extracted first). `None`
     /// if the matrix is not finite or is far from a rotation.

@@ -1,0 +1,173 @@
+//! Propagation against closed-form and numerical references.
+
+mod common;
+
+use common::{M3, Q64, V3, att_error, q32, q64, qexp, qmul, skew, v32};
+use ekf_core::math::Vec3;
+use ekf_core::{FilterConfig, Mekf, propagate};
+use nalgebra::Matrix6;
+
+/// Matrix exponential by scaling and squaring with a 20-term Taylor series, f64.
+fn expm6(a: &Matrix6<f64>) -> Matrix6<f64> {
+    let norm = a.abs().max();
+    let mut s = 0;
+    while norm / f64::from(1u32 << s) > 0.1 {
+        s += 1;
+    }
+    let b = a / f64::from(1u32 << s);
+    let mut term = Matrix6::identity();
+    let mut sum = Matrix6::identity();
+    for k in 1..20 {
+        term = term * b / k as f64;
+        sum += term;
+    }
+    for _ in 0..s {
+        sum = sum * sum;
+    }
+    sum
+}
+
+/// Continuous error-state dynamics `F = [[−[ω×], −I], [0, 0]]`.
+fn f_matrix(w: &V3) -> Matrix6<f64> {
+    let mut f = Matrix6::zeros();
+    f.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(w)));
+    f.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-M3::identity()));
+    f
+}
+
+#[test]
+fn transition_matches_matrix_exponential() {
+    let rates = [
+        V3::new(0.0, 0.0, 0.0),
+        V3::new(1e-4, -1.1e-3, 3e-5),
+        V3::new(0.05, -0.02, 0.03),
+        V3::new(1.0, 2.0, -0.5),
+        V3::new(-4.0, 3.0, 2.0),
+    ];
+    for w in rates {
+        for dt in [0.01f64, 0.05, 0.2] {
+            let exact = expm6(&(f_matrix(&w) * dt));
+            let (p11, p12) = propagate::transition(&Vec3::new(w.x as f32, w.y as f32, w.z as f32), dt as f32);
+            for i in 0..3 {
+                for j in 0..3 {
+                    // f32 rounding of entries of size ≤ 1 (Φ₁₁) and ≤ dt (Φ₁₂).
+                    let e11 = (p11[(i, j)] as f64 - exact[(i, j)]).abs();
+                    let e12 = (p12[(i, j)] as f64 - exact[(i, j + 3)]).abs();
+                    assert!(e11 < 1e-6, "Φ11[{i}{j}] off by {e11} at w={w:?} dt={dt}");
+                    assert!(e12 < 1e-6 * dt.max(1e-2) * 10.0, "Φ12[{i}{j}] off by {e12} at w={w:?} dt={dt}");
+                }
+            }
+            // The lower blocks are exactly [0 I].
+            for i in 0..3 {
+                for j in 0..3 {
+                    let want = if i == j { 1.0 } else { 0.0 };
+                    assert!((exact[(i + 3, j)]).abs() < 1e-15);
+                    assert!((exact[(i + 3, j + 3)] - want).abs() < 1e-15);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn phi_coefficients_are_smooth_across_the_series_switch() {
+    for theta in [0.0f64, 1e-8, 1e-4, 0.1, 0.4999, 0.5, 0.5001, 1.0, 2.5] {
+        let (s, c, d) = propagate::phi_coefficients(theta as f32);
+        let (es, ec, ed) = if theta == 0.0 {
+            (1.0, 0.5, 1.0 / 6.0)
+        } else if theta < 1e-3 {
+            (1.0 - theta * theta / 6.0, 0.5 - theta * theta / 24.0, 1.0 / 6.0 - theta * theta / 120.0)
+        } else {
+            (theta.sin() / theta, (1.0 - theta.cos()) / theta.powi(2), (theta - theta.sin()) / theta.powi(3))
+        };
+        // Relative f32 rounding, a few ulps.
+        assert!(((s as f64) - es).abs() < 5e-7, "s({theta})");
+        assert!(((c as f64) - ec).abs() < 5e-7 * 0.5, "c({theta})");
+        assert!(((d as f64) - ed).abs() < 2e-6 / 6.0, "d({theta})");
+    }
+}
+
+/// `∫₀^Δt Φ(s) G Qc Gᵀ Φ(s)ᵀ ds` by Simpson's rule on 200 intervals, f64.
+fn q_numeric(w: &V3, dt: f64, sv: f64, su: f64) -> Matrix6<f64> {
+    let mut gqg = Matrix6::zeros();
+    for i in 0..3 {
+        gqg[(i, i)] = sv * sv;
+        gqg[(i + 3, i + 3)] = su * su;
+    }
+    let n = 200;
+    let h = dt / n as f64;
+    let mut sum = Matrix6::zeros();
+    for k in 0..=n {
+        let phi = expm6(&(f_matrix(w) * (k as f64 * h)));
+        let wgt = if k == 0 || k == n { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 };
+        sum += phi * gqg * phi.transpose() * wgt;
+    }
+    sum * (h / 3.0)
+}
+
+#[test]
+fn process_noise_matches_numerical_integral() {
+    let sv = 0.028f64.to_radians();
+    let su = 0.00018f64.to_radians() * 100.0; // large σu so its terms are visible
+    for (w, tol) in [
+        // ω = 0: the closed form is exact; f32 rounding only.
+        (V3::zeros(), 1e-6),
+        // Orbit rate: the closed form drops terms of relative size ~|ω|Δt ≈ 5e-5.
+        (V3::new(0.0, -1.1e-3, 0.0), 1e-4),
+    ] {
+        for dt in [0.05f64, 1.0] {
+            let num = q_numeric(&w, dt, sv, su);
+            let (q11, q12, q22) = propagate::process_noise(sv as f32, su as f32, dt as f32);
+            let scale = num.abs().max();
+            let mut closed = Matrix6::zeros();
+            for i in 0..3 {
+                closed[(i, i)] = q11 as f64;
+                closed[(i, i + 3)] = q12 as f64;
+                closed[(i + 3, i)] = q12 as f64;
+                closed[(i + 3, i + 3)] = q22 as f64;
+            }
+            let err = (closed - num).abs().max() / scale;
+            assert!(err < tol, "Q relative error {err} at w={w:?} dt={dt}");
+        }
+    }
+}
+
+#[test]
+fn covariance_block_product_matches_full_product() {
+    let w = V3::new(0.3, -0.2, 0.1);
+    let dt = 0.05;
+    let phi = expm6(&(f_matrix(&w) * dt));
+    // An arbitrary SPD P.
+    let l = Matrix6::<f64>::from_fn(|i, j| if j <= i { 0.1 + ((i * 7 + j * 3) % 5) as f64 * 0.01 } else { 0.0 });
+    let p = l * l.transpose() * 1e-4;
+    let p32 = p.map(|x| x as f32);
+    let (p11, p12) = propagate::transition(&Vec3::new(0.3, -0.2, 0.1), dt as f32);
+    let got = propagate::covariance(&p32, &p11, &p12, (0.0, 0.0, 0.0));
+    let want = phi * p * phi.transpose();
+    let err = (got.map(f64::from) - want).abs().max() / want.abs().max();
+    assert!(err < 1e-6, "block propagation relative error {err}");
+}
+
+#[test]
+fn constant_rotation_matches_analytic_quaternion_over_an_orbit() {
+    let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
+    let q0 = Q64::new(0.1, -0.3, 0.2, 0.9).normalize();
+    f.init(q32(&q0), [0.0; 3], 0.0).unwrap();
+    let w = V3::new(2e-3, -1.1e-3, 5e-4);
+    let dt = 0.05;
+    let steps = 113_540; // one 5677 s orbit at 20 Hz
+    let mut max_err = 0.0f64;
+    for k in 1..=steps {
+        f.propagate(v32(&w), dt as f32).unwrap();
+        if k % 1000 == 0 || k == steps {
+            let t = k as f64 * dt;
+            let exact = qmul(&qexp(&(w * t)), &q0);
+            let e = att_error(&exact, &q64(f.estimate().unwrap().q_eci_to_body)).norm();
+            max_err = max_err.max(e);
+        }
+    }
+    println!("constant-rotation propagation error over one orbit: max {:.3e} rad", max_err);
+    // Total rotation ~13 rad in 113 540 f32 steps; each step rounds at ~6e-8, and the
+    // rounding errors add like a random walk (√113540 · 6e-8 ≈ 2e-5) with some bias.
+    assert!(max_err < 2e-4, "drift {max_err} rad");
+}

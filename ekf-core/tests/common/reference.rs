@@ -1,0 +1,135 @@
+//! An f64 reference MEKF written plainly: full 6×6 matrices, full Joseph form, direct
+//! trigonometric transition matrix — none of the f32 filter's block shortcuts.
+
+use super::{M3, Q64, V3, dcm, skew};
+use nalgebra::{Matrix3x6, Matrix4, Matrix6, Matrix6x3, Vector6};
+
+/// A measurement for the reference filter.
+#[derive(Clone, Copy, Debug)]
+pub enum RefMeas {
+    /// Star-tracker quaternion.
+    Star(Q64),
+    /// Vector sensor: sensor-frame direction, ECI reference, mounting, σ (rad).
+    Vector(V3, V3, M3, f64),
+}
+
+/// The reference filter.
+pub struct RefMekf {
+    pub q: Q64,
+    pub bias: V3,
+    pub p: Matrix6<f64>,
+    pub arw: f64,
+    pub rrw: f64,
+    pub star_sigma: f64,
+    pub gate: f64,
+}
+
+impl RefMekf {
+    /// Start at `q`, `bias` with diagonal P₀.
+    pub fn new(q: Q64, bias: V3, sig_att: f64, sig_bias: f64, arw: f64, rrw: f64, star_sigma: f64, gate: f64) -> RefMekf {
+        let mut p = Matrix6::zeros();
+        for i in 0..3 {
+            p[(i, i)] = sig_att * sig_att;
+            p[(i + 3, i + 3)] = sig_bias * sig_bias;
+        }
+        RefMekf { q: q.normalize(), bias, p, arw, rrw, star_sigma, gate }
+    }
+
+    /// Propagate over `dt` with the gyro sample.
+    pub fn propagate(&mut self, gyro: &V3, dt: f64) {
+        let w = gyro - self.bias;
+        let wn = w.norm();
+        let wx = skew(&w);
+        let i3 = M3::identity();
+        let (phi11, phi12) = if wn * dt < 1e-9 {
+            (i3 - wx * dt, -i3 * dt + wx * (dt * dt / 2.0))
+        } else {
+            let th = wn * dt;
+            (
+                i3 - wx * (th.sin() / wn) + wx * wx * ((1.0 - th.cos()) / (wn * wn)),
+                wx * ((1.0 - th.cos()) / (wn * wn)) - i3 * dt - wx * wx * ((th - th.sin()) / (wn * wn * wn)),
+            )
+        };
+        let mut phi = Matrix6::identity();
+        phi.fixed_view_mut::<3, 3>(0, 0).copy_from(&phi11);
+        phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&phi12);
+        let (sv2, su2) = (self.arw * self.arw, self.rrw * self.rrw);
+        let mut q = Matrix6::zeros();
+        for i in 0..3 {
+            q[(i, i)] = sv2 * dt + su2 * dt.powi(3) / 3.0;
+            q[(i, i + 3)] = -su2 * dt * dt / 2.0;
+            q[(i + 3, i)] = -su2 * dt * dt / 2.0;
+            q[(i + 3, i + 3)] = su2 * dt;
+        }
+        self.p = phi * self.p * phi.transpose() + q;
+        // Ω̄(ω) as a 4×4 matrix acting on q (Markley & Crassidis eq. 6.60).
+        let c = (0.5 * wn * dt).cos();
+        let psi = if wn > 0.0 { w * ((0.5 * wn * dt).sin() / wn) } else { V3::zeros() };
+        let mut om = Matrix4::zeros();
+        om.fixed_view_mut::<3, 3>(0, 0).copy_from(&(i3 * c - skew(&psi)));
+        om.fixed_view_mut::<3, 1>(0, 3).copy_from(&psi);
+        om.fixed_view_mut::<1, 3>(3, 0).copy_from(&(-psi.transpose()));
+        om[(3, 3)] = c;
+        self.q = (om * self.q).normalize();
+    }
+
+    /// Sequential update with one reset; returns (used, gated).
+    pub fn update(&mut self, ms: &[RefMeas]) -> (usize, usize) {
+        let a = dcm(&self.q);
+        let mut dx = Vector6::zeros();
+        let (mut used, mut gated) = (0, 0);
+        for m in ms {
+            let mut h = Matrix3x6::zeros();
+            let (resid, r) = match m {
+                RefMeas::Star(qm) => {
+                    h.fixed_view_mut::<3, 3>(0, 0).copy_from(&M3::identity());
+                    {
+                        // 2·vec(δq)/δq4, the residual that the reset below undoes exactly.
+                        let d = super::qmul(qm, &super::qinv(&self.q));
+                        (V3::new(d[0], d[1], d[2]) * (2.0 / d[3]), self.star_sigma.powi(2))
+                    }
+                }
+                RefMeas::Vector(b, r_eci, mount, sigma) => {
+                    // Predicted ĥ = M A(q̂) r; residual in the tangent plane at the
+                    // measured b with length 2 tan(angle/2); H at the measured b.
+                    let b = b.normalize();
+                    let hh = mount * (a * r_eci.normalize());
+                    let c = b.dot(&hh);
+                    h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(skew(&b) * mount));
+                    ((b * c - hh) * (2.0 / (1.0 + c)), sigma * sigma)
+                }
+            };
+            let rm = M3::identity() * r;
+            let innov = resid - h * dx;
+            let s = h * self.p * h.transpose() + rm;
+            let s_inv = s.try_inverse().expect("S invertible");
+            let nis = (innov.transpose() * s_inv * innov)[(0, 0)];
+            if nis > self.gate {
+                gated += 1;
+                continue;
+            }
+            let k: Matrix6x3<f64> = self.p * h.transpose() * s_inv;
+            dx += k * innov;
+            let ikh = Matrix6::identity() - k * h;
+            self.p = ikh * self.p * ikh.transpose() + k * rm * k.transpose();
+            used += 1;
+        }
+        if used > 0 {
+            let da = V3::new(dx[0], dx[1], dx[2]);
+            let xi = nalgebra::Matrix4x3::new(
+                self.q[3], -self.q[2], self.q[1], //
+                self.q[2], self.q[3], -self.q[0], //
+                -self.q[1], self.q[0], self.q[3], //
+                -self.q[0], -self.q[1], -self.q[2],
+            );
+            self.q = (self.q + xi * da * 0.5).normalize();
+            self.bias += V3::new(dx[3], dx[4], dx[5]);
+        }
+        (used, gated)
+    }
+
+    /// 1σ attitude per axis, rad.
+    pub fn sigma_att(&self) -> V3 {
+        V3::new(self.p[(0, 0)].sqrt(), self.p[(1, 1)].sqrt(), self.p[(2, 2)].sqrt())
+    }
+}
