@@ -69,6 +69,18 @@ pub fn quest(pairs: &[WeightedPair]) -> Result<Quat, FilterError> {
         b += bb * rr.transpose() * a;
         z += bb.cross(&rr) * a;
     }
+    // The same geometry test as TRIAD: some pair must be more than ~0.6° apart.
+    let mut widest = 0.0f32;
+    for (i, p) in pairs.iter().enumerate() {
+        for q in &pairs[i + 1..] {
+            if let (Some(u), Some(v)) = (normalize3(&p.b), normalize3(&q.b)) {
+                widest = widest.max(u.cross(&v).norm());
+            }
+        }
+    }
+    if widest < MIN_SINE {
+        return Err(FilterError::DegenerateGeometry);
+    }
     let sigma = b.trace();
     let s = b + b.transpose();
     let mut k = nalgebra::Matrix4::<f32>::zeros();

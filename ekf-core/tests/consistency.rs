@@ -1,0 +1,68 @@
+//! NEES over a Monte Carlo of a near-linear Gaussian case: star tracker at 1 Hz,
+//! initial errors drawn from P₀, truth that follows the filter's own noise model.
+//! A consistent filter's mean NEES over N runs of the 6-state error lies in
+//! `6 · [χ²₀.₀₂₅(6N), χ²₀.₉₇₅(6N)] / (6N)`.
+
+mod common;
+
+use common::truth::{self, Truth};
+use common::{V3, att_error, chi2_mean_band, q32, q64, qexp, qmul, v32};
+use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
+use nalgebra::{Matrix6, Vector6};
+
+const RUNS: usize = 30;
+const DURATION_S: f64 = 300.0;
+const CHECK_TIMES_S: [f64; 3] = [100.0, 200.0, 300.0];
+
+#[test]
+fn mean_nees_is_inside_its_95_percent_band() {
+    let sig_att = 1e-3f64; // rad
+    let sig_bias = 1e-3f64; // rad/s
+    let mut nees_at = vec![vec![0.0f64; RUNS]; CHECK_TIMES_S.len()];
+    let mut time_avg = 0.0;
+    let mut count = 0usize;
+    for run in 0..RUNS {
+        let seed = 1000 + run as u64;
+        let tc = truth::thesis_like(seed);
+        let mut truth = Truth::new(tc.clone(), seed);
+        let mut cfg = FilterConfig::thesis_default();
+        cfg.initial_sigma.attitude_rad = sig_att as f32;
+        cfg.initial_sigma.bias_rad_s = sig_bias as f32;
+        let mut f = Mekf::new(cfg).unwrap();
+        // Initial errors drawn from P₀: q̂ = exp(−δ) ⊗ q so that δθ(0) = δ.
+        let da = truth.randn3() * sig_att;
+        let db = truth.randn3() * sig_bias;
+        f.init(q32(&qmul(&qexp(&(-da)), &truth.q())), v32(&(tc.bias0 - db)), 0.0).unwrap();
+        let steps = (DURATION_S / tc.dt).round() as usize;
+        for k in 1..=steps {
+            let s = truth.step();
+            f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+            if k % 20 == 0 {
+                f.update(&[Measurement::Star(StarMeasurement { q_eci_to_body: q32(&s.star), t_s: s.t })]).unwrap();
+            }
+            let e = f.estimate().unwrap();
+            let p = Matrix6::from_fn(|i, j| f.covariance().unwrap()[i][j] as f64);
+            let att = att_error(&s.q, &q64(e.q_eci_to_body));
+            let bias: V3 = s.bias - V3::new(e.gyro_bias_rad_s[0] as f64, e.gyro_bias_rad_s[1] as f64, e.gyro_bias_rad_s[2] as f64);
+            let dx = Vector6::new(att.x, att.y, att.z, bias.x, bias.y, bias.z);
+            let nees = (dx.transpose() * p.try_inverse().unwrap() * dx)[(0, 0)];
+            time_avg += nees;
+            count += 1;
+            for (c, &t) in CHECK_TIMES_S.iter().enumerate() {
+                if (s.t - t).abs() < 1e-6 {
+                    nees_at[c][run] = nees;
+                }
+            }
+        }
+    }
+    let (lo, hi) = chi2_mean_band((6 * RUNS) as f64);
+    let (lo, hi) = (6.0 * lo, 6.0 * hi);
+    for (c, t) in CHECK_TIMES_S.iter().enumerate() {
+        let mean = nees_at[c].iter().sum::<f64>() / RUNS as f64;
+        println!("t = {t} s: mean NEES over {RUNS} runs {mean:.3} (95 % band {lo:.3} – {hi:.3})");
+        assert!(mean > lo && mean < hi, "mean NEES {mean} at t = {t} s outside [{lo}, {hi}]");
+    }
+    let avg = time_avg / count as f64;
+    println!("time- and run-averaged NEES {avg:.3} (6 expected)");
+    assert!((avg - 6.0).abs() < 0.6, "time-averaged NEES {avg}");
+}

@@ -1,0 +1,132 @@
+//! TRIAD and QUEST against known attitudes, and the filter's vector initialisation.
+
+mod common;
+
+use common::{Q64, V3, att_error, dcm, q64, qexp, rot_y, v32};
+use ekf_core::init::{WeightedPair, quest, triad};
+use ekf_core::math::Vec3;
+use ekf_core::{FilterConfig, FilterError, Mekf, VectorMeasurement};
+use rand::{Rng, SeedableRng, rngs::StdRng};
+
+fn f32v(v: &V3) -> Vec3 {
+    Vec3::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+/// Uniformly distributed random rotation (Shoemake's method).
+fn random_q(rng: &mut StdRng) -> Q64 {
+    let (u1, u2, u3): (f64, f64, f64) = (rng.r#gen(), rng.r#gen(), rng.r#gen());
+    let tau = std::f64::consts::TAU;
+    Q64::new(
+        (1.0 - u1).sqrt() * (tau * u2).sin(),
+        (1.0 - u1).sqrt() * (tau * u2).cos(),
+        u1.sqrt() * (tau * u3).sin(),
+        u1.sqrt() * (tau * u3).cos(),
+    )
+}
+
+fn random_unit(rng: &mut StdRng) -> V3 {
+    loop {
+        let v = V3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+        if v.norm() > 0.1 && v.norm() < 1.0 {
+            return v.normalize();
+        }
+    }
+}
+
+#[test]
+fn triad_and_quest_recover_exact_attitudes() {
+    let mut rng = StdRng::seed_from_u64(1);
+    // Include attitudes near 180°, where the classic Gibbs-vector QUEST needs rotations.
+    let mut qs: Vec<Q64> = (0..500).map(|_| random_q(&mut rng)).collect();
+    qs.push(Q64::new(1.0, 0.0, 0.0, 0.0));
+    qs.push(Q64::new(0.0, 0.6, 0.8, 1e-4).normalize());
+    let (mut max_t, mut max_q) = (0.0f64, 0.0f64);
+    for q in qs {
+        let a = dcm(&q);
+        let r: Vec<V3> = (0..3).map(|_| random_unit(&mut rng)).collect();
+        if r[0].cross(&r[1]).norm() < 0.2 {
+            continue;
+        }
+        let b: Vec<V3> = r.iter().map(|r| a * r).collect();
+        let qt = triad(&f32v(&b[0]), &f32v(&r[0]), &f32v(&b[1]), &f32v(&r[1])).unwrap();
+        max_t = max_t.max(att_error(&q, &q64(qt.to_array())).norm());
+        let pairs: Vec<WeightedPair> = (0..3).map(|i| WeightedPair { b: f32v(&b[i]), r: f32v(&r[i]), weight: 1.0 + i as f32 }).collect();
+        let qq = quest(&pairs).unwrap();
+        max_q = max_q.max(att_error(&q, &q64(qq.to_array())).norm());
+    }
+    println!("noiseless: TRIAD max error {max_t:.2e} rad, QUEST max error {max_q:.2e} rad");
+    // f32 arithmetic on unit vectors: a few 1e-7 rad; QUEST's eigenvalue from Newton
+    // iterations in f32 adds a little.
+    assert!(max_t < 1e-6, "TRIAD {max_t}");
+    assert!(max_q < 5e-6, "QUEST {max_q}");
+}
+
+#[test]
+fn quest_weights_the_better_sensor() {
+    // Two noisy sun-like vectors (σ = 0.01 rad) and one good one (σ = 1e-4 rad): the
+    // QUEST error about the good vector's perpendicular axes follows the good sensor.
+    let mut rng = StdRng::seed_from_u64(2);
+    let mut sum = 0.0;
+    let n = 200;
+    for _ in 0..n {
+        let q = random_q(&mut rng);
+        let a = dcm(&q);
+        let sig = [1e-4, 1e-2, 1e-2];
+        let r = [V3::x(), V3::y(), V3::z()];
+        let pairs: Vec<WeightedPair> = (0..3)
+            .map(|i| {
+                let noise = V3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)) * sig[i] * 3f64.sqrt();
+                let b = dcm(&qexp(&noise)) * (a * r[i]);
+                WeightedPair { b: f32v(&b), r: f32v(&r[i]), weight: (1.0 / (sig[i] * sig[i])) as f32 }
+            })
+            .collect();
+        let qq = quest(&pairs).unwrap();
+        let e = att_error(&q, &q64(qq.to_array()));
+        // Error component perpendicular to the body x axis (fixed by the good sensor).
+        let bx = a * V3::x();
+        sum += (e - bx * e.dot(&bx)).norm_squared();
+    }
+    let rms = (sum / n as f64).sqrt();
+    println!("QUEST: rms error across the precise vector {rms:.2e} rad");
+    // Two axes at ~1e-4 rad each → ~1.4e-4; an unweighted solution would be ~7e-3.
+    assert!(rms < 5e-4, "rms {rms}");
+}
+
+#[test]
+fn parallel_vectors_are_degenerate() {
+    let v = Vec3::new(0.0, 0.0, 1.0);
+    let w = Vec3::new(1e-4, 0.0, 1.0);
+    assert_eq!(triad(&v, &v, &w, &w), Err(FilterError::DegenerateGeometry));
+    let pairs = [WeightedPair { b: v, r: v, weight: 1.0 }, WeightedPair { b: w, r: w, weight: 1.0 }];
+    assert_eq!(quest(&pairs), Err(FilterError::DegenerateGeometry));
+    assert_eq!(triad(&Vec3::zeros(), &v, &w, &w), Err(FilterError::ZeroLength));
+    assert_eq!(quest(&pairs[..1]), Err(FilterError::TooFewMeasurements));
+}
+
+#[test]
+fn filter_initialises_from_mounted_sun_sensor_and_magnetometer() {
+    let q = Q64::new(0.2, -0.4, 0.1, 0.88).normalize();
+    let a = dcm(&q);
+    let sun = V3::new(1.0, 0.1, 0.05).normalize();
+    let mag = V3::new(0.3, 0.2, 1.0).normalize();
+    // Sun sensor 1 is mounted R_y(20°): it reads M₁ A(q) s.
+    let sun_s = rot_y(20.0) * (a * sun);
+    let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
+    let ms = [
+        VectorMeasurement { slot: 0, dir_sensor: v32(&sun_s), ref_eci: v32(&sun), t_s: 5.0 },
+        VectorMeasurement { slot: 2, dir_sensor: v32(&(a * mag)), ref_eci: v32(&mag), t_s: 5.0 },
+    ];
+    f.init_from_vectors(&ms, [0.0; 3]).unwrap();
+    let e = f.estimate().unwrap();
+    assert!(att_error(&q, &q64(e.q_eci_to_body)).norm() < 2e-6);
+    assert_eq!(e.t_s, 5.0);
+    let cfg = FilterConfig::thesis_default();
+    assert!((e.sigma[0] - cfg.initial_sigma.attitude_rad).abs() < 1e-6);
+    assert!((e.sigma[3] - cfg.initial_sigma.bias_rad_s).abs() < 1e-6);
+    // Three vectors go through QUEST.
+    let mut f3 = Mekf::new(FilterConfig::thesis_default()).unwrap();
+    let sun2 = rot_y(160.0) * (a * sun);
+    let ms3 = [ms[0], ms[1], VectorMeasurement { slot: 1, dir_sensor: v32(&sun2), ref_eci: v32(&sun), t_s: 5.0 }];
+    f3.init_from_vectors(&ms3, [0.0; 3]).unwrap();
+    assert!(att_error(&q, &q64(f3.estimate().unwrap().q_eci_to_body)).norm() < 2e-5);
+}
