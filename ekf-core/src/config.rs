@@ -147,7 +147,9 @@ impl FilterConfig {
                     return Err(E::VectorSigma { slot: slot as u8 });
                 }
                 let m = crate::math::mat3_from_rows(&s.dcm_body_to_sensor);
-                let err = (m * m.transpose() - crate::math::Mat3::identity()).abs().max();
+                let err = (m * m.transpose() - crate::math::Mat3::identity())
+                    .abs()
+                    .max();
                 if !err.is_finite() || err > 1e-4 || m.determinant() < 0.0 {
                     return Err(E::Mounting { slot: slot as u8 });
                 }

@@ -5,7 +5,9 @@ use heapless::Deque;
 use crate::config::{FilterConfig, MAX_VECTOR_SENSORS};
 use crate::error::{ConfigError, FilterError};
 use crate::init::{WeightedPair, quest, triad};
-use crate::math::{Mat3, Mat6, Mat6x3, Vec3, Vec6, cross_matrix, mat3_from_rows, normalize3, spd_inverse3};
+use crate::math::{
+    Mat3, Mat6, Mat6x3, Vec3, Vec6, cross_matrix, mat3_from_rows, normalize3, spd_inverse3,
+};
 use crate::propagate;
 use crate::quat::Quat;
 use crate::types::{Estimate, Health, Measurement, SensorHealth, UpdateReport};
@@ -66,8 +68,16 @@ pub struct Mekf {
 /// A measurement after validation, carried to the filter's epoch and in body-free form.
 #[derive(Clone, Copy)]
 enum Prepared {
-    Star { q: Quat, extra_var: f32 },
-    Vector { slot: usize, b: Vec3, r: Vec3, extra_var: f32 },
+    Star {
+        q: Quat,
+        extra_var: f32,
+    },
+    Vector {
+        slot: usize,
+        b: Vec3,
+        r: Vec3,
+        extra_var: f32,
+    },
 }
 
 impl Mekf {
@@ -162,7 +172,8 @@ impl Mekf {
             let (slot, cfg) = self.sensor(m.slot)?;
             let b_s = finite3(&m.dir_sensor)?;
             let r = finite3(&m.ref_eci)?;
-            let b = self.mounts[slot].transpose() * normalize3(&b_s).ok_or(FilterError::ZeroLength)?;
+            let b =
+                self.mounts[slot].transpose() * normalize3(&b_s).ok_or(FilterError::ZeroLength)?;
             let r = normalize3(&r).ok_or(FilterError::ZeroLength)?;
             // Capacity is MAX and at most MAX are taken.
             let _ = pairs.push(WeightedPair {
@@ -280,7 +291,12 @@ impl Mekf {
                     self.cfg.star_sigma_rad * self.cfg.star_sigma_rad + extra_var,
                     &mut health.star,
                 ),
-                Prepared::Vector { slot, b, r, extra_var } => {
+                Prepared::Vector {
+                    slot,
+                    b,
+                    r,
+                    extra_var,
+                } => {
                     let m_i = self.mounts[slot];
                     let ar = a_hat * r;
                     let sigma = self.vector_sigma(slot);
@@ -300,7 +316,8 @@ impl Mekf {
             let s_inv = spd_inverse3(&innov_cov).ok_or(FilterError::Numerical)?;
             let nis = (innov.transpose() * s_inv * innov)[(0, 0)];
             sh.last_nis = nis;
-            if !(nis <= self.cfg.gate_nis) {
+            // NaN (an unlinearisable residual) fails this test too.
+            if nis.is_nan() || nis > self.cfg.gate_nis {
                 sh.gated = sh.gated.wrapping_add(1);
                 report.gated = report.gated.saturating_add(1);
                 continue;
@@ -445,7 +462,12 @@ impl Mekf {
                 } else {
                     b
                 };
-                Ok(Prepared::Vector { slot, b, r, extra_var })
+                Ok(Prepared::Vector {
+                    slot,
+                    b,
+                    r,
+                    extra_var,
+                })
             }
         }
     }
@@ -508,7 +530,7 @@ fn condition(p: &mut Mat6, floor: &[f32; 2]) -> u32 {
     let mut n = 0;
     for i in 0..layout::N {
         let f = if i < layout::BIAS { floor[0] } else { floor[1] };
-        if !(p[(i, i)] >= f) {
+        if p[(i, i)].is_nan() || p[(i, i)] < f {
             p[(i, i)] = f;
             n += 1;
         }
@@ -521,6 +543,10 @@ impl SensorHealth {
     #[must_use]
     pub fn gated_fraction(&self) -> f32 {
         let total = self.used as f32 + self.gated as f32;
-        if total > 0.0 { self.gated as f32 / total } else { 0.0 }
+        if total > 0.0 {
+            self.gated as f32 / total
+        } else {
+            0.0
+        }
     }
 }

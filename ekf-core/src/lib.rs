@@ -49,6 +49,5 @@ pub use error::{ConfigError, FilterError};
 pub use filter::{HISTORY_LEN, Mekf, layout};
 pub use quat::Quat;
 pub use types::{
-    Estimate, Health, Measurement, SensorHealth, StarMeasurement, UpdateReport,
-    VectorMeasurement,
+    Estimate, Health, Measurement, SensorHealth, StarMeasurement, UpdateReport, VectorMeasurement,
 };

@@ -27,7 +27,11 @@ pub fn phi_coefficients(theta: f32) -> (f32, f32, f32) {
         (s, c, d)
     } else {
         let (sn, half) = (libm::sinf(theta), libm::sinf(0.5 * theta));
-        (sn / theta, 2.0 * half * half / t2, (theta - sn) / (t2 * theta))
+        (
+            sn / theta,
+            2.0 * half * half / t2,
+            (theta - sn) / (t2 * theta),
+        )
     }
 }
 

@@ -47,14 +47,18 @@ fn transition_matches_matrix_exponential() {
     for w in rates {
         for dt in [0.01f64, 0.05, 0.2] {
             let exact = expm6(&(f_matrix(&w) * dt));
-            let (p11, p12) = propagate::transition(&Vec3::new(w.x as f32, w.y as f32, w.z as f32), dt as f32);
+            let (p11, p12) =
+                propagate::transition(&Vec3::new(w.x as f32, w.y as f32, w.z as f32), dt as f32);
             for i in 0..3 {
                 for j in 0..3 {
                     // f32 rounding of entries of size ≤ 1 (Φ₁₁) and ≤ dt (Φ₁₂).
                     let e11 = (p11[(i, j)] as f64 - exact[(i, j)]).abs();
                     let e12 = (p12[(i, j)] as f64 - exact[(i, j + 3)]).abs();
                     assert!(e11 < 1e-6, "Φ11[{i}{j}] off by {e11} at w={w:?} dt={dt}");
-                    assert!(e12 < 1e-6 * dt.max(1e-2) * 10.0, "Φ12[{i}{j}] off by {e12} at w={w:?} dt={dt}");
+                    assert!(
+                        e12 < 1e-6 * dt.max(1e-2) * 10.0,
+                        "Φ12[{i}{j}] off by {e12} at w={w:?} dt={dt}"
+                    );
                 }
             }
             // The lower blocks are exactly [0 I].
@@ -76,9 +80,17 @@ fn phi_coefficients_are_smooth_across_the_series_switch() {
         let (es, ec, ed) = if theta == 0.0 {
             (1.0, 0.5, 1.0 / 6.0)
         } else if theta < 1e-3 {
-            (1.0 - theta * theta / 6.0, 0.5 - theta * theta / 24.0, 1.0 / 6.0 - theta * theta / 120.0)
+            (
+                1.0 - theta * theta / 6.0,
+                0.5 - theta * theta / 24.0,
+                1.0 / 6.0 - theta * theta / 120.0,
+            )
         } else {
-            (theta.sin() / theta, (1.0 - theta.cos()) / theta.powi(2), (theta - theta.sin()) / theta.powi(3))
+            (
+                theta.sin() / theta,
+                (1.0 - theta.cos()) / theta.powi(2),
+                (theta - theta.sin()) / theta.powi(3),
+            )
         };
         // Relative f32 rounding, a few ulps.
         assert!(((s as f64) - es).abs() < 5e-7, "s({theta})");
@@ -99,7 +111,13 @@ fn q_numeric(w: &V3, dt: f64, sv: f64, su: f64) -> Matrix6<f64> {
     let mut sum = Matrix6::zeros();
     for k in 0..=n {
         let phi = expm6(&(f_matrix(w) * (k as f64 * h)));
-        let wgt = if k == 0 || k == n { 1.0 } else if k % 2 == 1 { 4.0 } else { 2.0 };
+        let wgt = if k == 0 || k == n {
+            1.0
+        } else if k % 2 == 1 {
+            4.0
+        } else {
+            2.0
+        };
         sum += phi * gqg * phi.transpose() * wgt;
     }
     sum * (h / 3.0)
@@ -138,7 +156,13 @@ fn covariance_block_product_matches_full_product() {
     let dt = 0.05;
     let phi = expm6(&(f_matrix(&w) * dt));
     // An arbitrary SPD P.
-    let l = Matrix6::<f64>::from_fn(|i, j| if j <= i { 0.1 + ((i * 7 + j * 3) % 5) as f64 * 0.01 } else { 0.0 });
+    let l = Matrix6::<f64>::from_fn(|i, j| {
+        if j <= i {
+            0.1 + ((i * 7 + j * 3) % 5) as f64 * 0.01
+        } else {
+            0.0
+        }
+    });
     let p = l * l.transpose() * 1e-4;
     let p32 = p.map(|x| x as f32);
     let (p11, p12) = propagate::transition(&Vec3::new(0.3, -0.2, 0.1), dt as f32);
@@ -166,7 +190,10 @@ fn constant_rotation_matches_analytic_quaternion_over_an_orbit() {
             max_err = max_err.max(e);
         }
     }
-    println!("constant-rotation propagation error over one orbit: max {:.3e} rad", max_err);
+    println!(
+        "constant-rotation propagation error over one orbit: max {:.3e} rad",
+        max_err
+    );
     // Total rotation ~13 rad in 113 540 f32 steps; each step rounds at ~6e-8, and the
     // rounding errors add like a random walk (√113540 · 6e-8 ≈ 2e-5) with some bias.
     assert!(max_err < 2e-4, "drift {max_err} rad");

@@ -32,18 +32,32 @@ fn mean_nees_is_inside_its_95_percent_band() {
         // Initial errors drawn from P₀: q̂ = exp(−δ) ⊗ q so that δθ(0) = δ.
         let da = truth.randn3() * sig_att;
         let db = truth.randn3() * sig_bias;
-        f.init(q32(&qmul(&qexp(&(-da)), &truth.q())), v32(&(tc.bias0 - db)), 0.0).unwrap();
+        f.init(
+            q32(&qmul(&qexp(&(-da)), &truth.q())),
+            v32(&(tc.bias0 - db)),
+            0.0,
+        )
+        .unwrap();
         let steps = (DURATION_S / tc.dt).round() as usize;
         for k in 1..=steps {
             let s = truth.step();
             f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
             if k % 20 == 0 {
-                f.update(&[Measurement::Star(StarMeasurement { q_eci_to_body: q32(&s.star), t_s: s.t })]).unwrap();
+                f.update(&[Measurement::Star(StarMeasurement {
+                    q_eci_to_body: q32(&s.star),
+                    t_s: s.t,
+                })])
+                .unwrap();
             }
             let e = f.estimate().unwrap();
             let p = Matrix6::from_fn(|i, j| f.covariance().unwrap()[i][j] as f64);
             let att = att_error(&s.q, &q64(e.q_eci_to_body));
-            let bias: V3 = s.bias - V3::new(e.gyro_bias_rad_s[0] as f64, e.gyro_bias_rad_s[1] as f64, e.gyro_bias_rad_s[2] as f64);
+            let bias: V3 = s.bias
+                - V3::new(
+                    e.gyro_bias_rad_s[0] as f64,
+                    e.gyro_bias_rad_s[1] as f64,
+                    e.gyro_bias_rad_s[2] as f64,
+                );
             let dx = Vector6::new(att.x, att.y, att.z, bias.x, bias.y, bias.z);
             let nees = (dx.transpose() * p.try_inverse().unwrap() * dx)[(0, 0)];
             time_avg += nees;
@@ -60,7 +74,10 @@ fn mean_nees_is_inside_its_95_percent_band() {
     for (c, t) in CHECK_TIMES_S.iter().enumerate() {
         let mean = nees_at[c].iter().sum::<f64>() / RUNS as f64;
         println!("t = {t} s: mean NEES over {RUNS} runs {mean:.3} (95 % band {lo:.3} – {hi:.3})");
-        assert!(mean > lo && mean < hi, "mean NEES {mean} at t = {t} s outside [{lo}, {hi}]");
+        assert!(
+            mean > lo && mean < hi,
+            "mean NEES {mean} at t = {t} s outside [{lo}, {hi}]"
+        );
     }
     let avg = time_avg / count as f64;
     println!("time- and run-averaged NEES {avg:.3} (6 expected)");

@@ -30,17 +30,33 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
         f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
         let mut set = heapless::Vec::<Measurement, 4>::new();
         if use_star && k % 20 == 0 {
-            set.push(Measurement::Star(StarMeasurement { q_eci_to_body: q32(&s.star), t_s: s.t })).unwrap();
+            set.push(Measurement::Star(StarMeasurement {
+                q_eci_to_body: q32(&s.star),
+                t_s: s.t,
+            }))
+            .unwrap();
         }
         if use_vectors {
             if k % 4 == 0 {
                 for (i, b) in s.sun.iter().enumerate() {
                     if let Some(b) = b {
-                        set.push(Measurement::Vector(VectorMeasurement { slot: i as u8, dir_sensor: v32(b), ref_eci: v32(&truth::sun_eci()), t_s: s.t })).unwrap();
+                        set.push(Measurement::Vector(VectorMeasurement {
+                            slot: i as u8,
+                            dir_sensor: v32(b),
+                            ref_eci: v32(&truth::sun_eci()),
+                            t_s: s.t,
+                        }))
+                        .unwrap();
                     }
                 }
             }
-            set.push(Measurement::Vector(VectorMeasurement { slot: 2, dir_sensor: v32(&s.mag), ref_eci: v32(&s.mag_ref), t_s: s.t })).unwrap();
+            set.push(Measurement::Vector(VectorMeasurement {
+                slot: 2,
+                dir_sensor: v32(&s.mag),
+                ref_eci: v32(&s.mag_ref),
+                t_s: s.t,
+            }))
+            .unwrap();
         }
         f.update(&set).unwrap();
         let e = f.estimate().unwrap();
@@ -58,24 +74,48 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
     let h = f.health();
     println!(
         "star {use_star} vectors {use_vectors}: final error {:.4}°, 1σ(total) {:.4}°, star used/gated {}/{}, vector used/gated {}/{}",
-        last.0, last.1, h.star.used, h.star.gated,
-        h.vector.iter().map(|v| v.used).sum::<u32>(), h.vector.iter().map(|v| v.gated).sum::<u32>()
+        last.0,
+        last.1,
+        h.star.used,
+        h.star.gated,
+        h.vector.iter().map(|v| v.used).sum::<u32>(),
+        h.vector.iter().map(|v| v.gated).sum::<u32>()
     );
-    Outcome { final_att_err_deg: last.0, final_sigma_deg: last.1, bias_ok_fraction: bias_in as f64 / bias_n as f64 }
+    Outcome {
+        final_att_err_deg: last.0,
+        final_sigma_deg: last.1,
+        bias_ok_fraction: bias_in as f64 / bias_n as f64,
+    }
 }
 
 #[test]
 fn star_tracker_only_converges_from_30_deg_and_3_deg_s_bias() {
     let o = run(true, false, 600.0, 11);
-    assert!(o.final_att_err_deg < 0.02, "attitude error {}°", o.final_att_err_deg);
+    assert!(
+        o.final_att_err_deg < 0.02,
+        "attitude error {}°",
+        o.final_att_err_deg
+    );
     assert!(o.final_att_err_deg < 3.0 * o.final_sigma_deg);
-    assert!(o.bias_ok_fraction > 0.95, "bias inside 3σ only {:.3} of the time", o.bias_ok_fraction);
+    assert!(
+        o.bias_ok_fraction > 0.95,
+        "bias inside 3σ only {:.3} of the time",
+        o.bias_ok_fraction
+    );
 }
 
 #[test]
 fn sun_and_magnetometer_converge_from_30_deg_and_3_deg_s_bias() {
     let o = run(false, true, 1200.0, 12);
-    assert!(o.final_att_err_deg < 0.3, "attitude error {}°", o.final_att_err_deg);
+    assert!(
+        o.final_att_err_deg < 0.3,
+        "attitude error {}°",
+        o.final_att_err_deg
+    );
     assert!(o.final_att_err_deg < 3.0 * o.final_sigma_deg);
-    assert!(o.bias_ok_fraction > 0.95, "bias inside 3σ only {:.3} of the time", o.bias_ok_fraction);
+    assert!(
+        o.bias_ok_fraction > 0.95,
+        "bias inside 3σ only {:.3} of the time",
+        o.bias_ok_fraction
+    );
 }

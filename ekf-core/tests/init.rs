@@ -26,7 +26,11 @@ fn random_q(rng: &mut StdRng) -> Q64 {
 
 fn random_unit(rng: &mut StdRng) -> V3 {
     loop {
-        let v = V3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+        let v = V3::new(
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+        );
         if v.norm() > 0.1 && v.norm() < 1.0 {
             return v.normalize();
         }
@@ -50,7 +54,13 @@ fn triad_and_quest_recover_exact_attitudes() {
         let b: Vec<V3> = r.iter().map(|r| a * r).collect();
         let qt = triad(&f32v(&b[0]), &f32v(&r[0]), &f32v(&b[1]), &f32v(&r[1])).unwrap();
         max_t = max_t.max(att_error(&q, &q64(qt.to_array())).norm());
-        let pairs: Vec<WeightedPair> = (0..3).map(|i| WeightedPair { b: f32v(&b[i]), r: f32v(&r[i]), weight: 1.0 + i as f32 }).collect();
+        let pairs: Vec<WeightedPair> = (0..3)
+            .map(|i| WeightedPair {
+                b: f32v(&b[i]),
+                r: f32v(&r[i]),
+                weight: 1.0 + i as f32,
+            })
+            .collect();
         let qq = quest(&pairs).unwrap();
         max_q = max_q.max(att_error(&q, &q64(qq.to_array())).norm());
     }
@@ -75,9 +85,18 @@ fn quest_weights_the_better_sensor() {
         let r = [V3::x(), V3::y(), V3::z()];
         let pairs: Vec<WeightedPair> = (0..3)
             .map(|i| {
-                let noise = V3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)) * sig[i] * 3f64.sqrt();
+                let noise = V3::new(
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(-1.0..1.0),
+                    rng.gen_range(-1.0..1.0),
+                ) * sig[i]
+                    * 3f64.sqrt();
                 let b = dcm(&qexp(&noise)) * (a * r[i]);
-                WeightedPair { b: f32v(&b), r: f32v(&r[i]), weight: (1.0 / (sig[i] * sig[i])) as f32 }
+                WeightedPair {
+                    b: f32v(&b),
+                    r: f32v(&r[i]),
+                    weight: (1.0 / (sig[i] * sig[i])) as f32,
+                }
             })
             .collect();
         let qq = quest(&pairs).unwrap();
@@ -97,9 +116,23 @@ fn parallel_vectors_are_degenerate() {
     let v = Vec3::new(0.0, 0.0, 1.0);
     let w = Vec3::new(1e-4, 0.0, 1.0);
     assert_eq!(triad(&v, &v, &w, &w), Err(FilterError::DegenerateGeometry));
-    let pairs = [WeightedPair { b: v, r: v, weight: 1.0 }, WeightedPair { b: w, r: w, weight: 1.0 }];
+    let pairs = [
+        WeightedPair {
+            b: v,
+            r: v,
+            weight: 1.0,
+        },
+        WeightedPair {
+            b: w,
+            r: w,
+            weight: 1.0,
+        },
+    ];
     assert_eq!(quest(&pairs), Err(FilterError::DegenerateGeometry));
-    assert_eq!(triad(&Vec3::zeros(), &v, &w, &w), Err(FilterError::ZeroLength));
+    assert_eq!(
+        triad(&Vec3::zeros(), &v, &w, &w),
+        Err(FilterError::ZeroLength)
+    );
     assert_eq!(quest(&pairs[..1]), Err(FilterError::TooFewMeasurements));
 }
 
@@ -113,8 +146,18 @@ fn filter_initialises_from_mounted_sun_sensor_and_magnetometer() {
     let sun_s = rot_y(20.0) * (a * sun);
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
     let ms = [
-        VectorMeasurement { slot: 0, dir_sensor: v32(&sun_s), ref_eci: v32(&sun), t_s: 5.0 },
-        VectorMeasurement { slot: 2, dir_sensor: v32(&(a * mag)), ref_eci: v32(&mag), t_s: 5.0 },
+        VectorMeasurement {
+            slot: 0,
+            dir_sensor: v32(&sun_s),
+            ref_eci: v32(&sun),
+            t_s: 5.0,
+        },
+        VectorMeasurement {
+            slot: 2,
+            dir_sensor: v32(&(a * mag)),
+            ref_eci: v32(&mag),
+            t_s: 5.0,
+        },
     ];
     f.init_from_vectors(&ms, [0.0; 3]).unwrap();
     let e = f.estimate().unwrap();
@@ -126,7 +169,16 @@ fn filter_initialises_from_mounted_sun_sensor_and_magnetometer() {
     // Three vectors go through QUEST.
     let mut f3 = Mekf::new(FilterConfig::thesis_default()).unwrap();
     let sun2 = rot_y(160.0) * (a * sun);
-    let ms3 = [ms[0], ms[1], VectorMeasurement { slot: 1, dir_sensor: v32(&sun2), ref_eci: v32(&sun), t_s: 5.0 }];
+    let ms3 = [
+        ms[0],
+        ms[1],
+        VectorMeasurement {
+            slot: 1,
+            dir_sensor: v32(&sun2),
+            ref_eci: v32(&sun),
+            t_s: 5.0,
+        },
+    ];
     f3.init_from_vectors(&ms3, [0.0; 3]).unwrap();
     assert!(att_error(&q, &q64(f3.estimate().unwrap().q_eci_to_body)).norm() < 2e-5);
 }

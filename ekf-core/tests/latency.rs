@@ -15,7 +15,10 @@ fn slew(_t: f64) -> V3 {
 /// RMS attitude error (rad, after 100 s) with the solution `delay_steps` late, tagged
 /// with its true epoch (`tagged`) or as if current.
 fn run(delay_steps: usize, tagged: bool) -> f64 {
-    let tc = TruthConfig { omega: slew, ..truth::thesis_like(21) };
+    let tc = TruthConfig {
+        omega: slew,
+        ..truth::thesis_like(21)
+    };
     let mut truth = Truth::new(tc.clone(), 21);
     let mut cfg = FilterConfig::thesis_default();
     cfg.initial_sigma.attitude_rad = 1e-3;
@@ -28,7 +31,13 @@ fn run(delay_steps: usize, tagged: bool) -> f64 {
         let s = truth.step();
         f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
         if k % 20 == 0 {
-            pending.push_back((k + delay_steps, StarMeasurement { q_eci_to_body: q32(&s.star), t_s: s.t }));
+            pending.push_back((
+                k + delay_steps,
+                StarMeasurement {
+                    q_eci_to_body: q32(&s.star),
+                    t_s: s.t,
+                },
+            ));
         }
         while pending.front().is_some_and(|(due, _)| *due == k) {
             let (_, mut m) = pending.pop_front().unwrap();
@@ -52,14 +61,22 @@ fn late_star_solutions_are_applied_at_their_epoch() {
     let untagged = run(6, false);
     println!(
         "RMS error: on time {:.5}°, 0.3 s late tagged {:.5}°, 0.3 s late untagged {:.5}°",
-        current.to_degrees(), tagged.to_degrees(), untagged.to_degrees()
+        current.to_degrees(),
+        tagged.to_degrees(),
+        untagged.to_degrees()
     );
     // Carried forward, the late solution is as good as an on-time one, but its
     // information arrives 0.3 s later, so the gyro coasts 1.3 s between fixes instead
     // of 1 s: some growth is expected (measured ×1.27), not a 0.6° stale offset.
-    assert!(tagged < 1.5 * current, "tagged {tagged} vs on-time {current}");
+    assert!(
+        tagged < 1.5 * current,
+        "tagged {tagged} vs on-time {current}"
+    );
     // Applied as current it is 2 °/s × 0.3 s = 0.6° stale.
-    assert!(untagged > 20.0 * current, "untagged {untagged} vs on-time {current}");
+    assert!(
+        untagged > 20.0 * current,
+        "untagged {untagged} vs on-time {current}"
+    );
 }
 
 #[test]
@@ -71,21 +88,47 @@ fn time_tags_outside_the_window_are_refused() {
     }
     let now = f.estimate().unwrap().t_s;
     let before = (f.estimate(), f.covariance());
-    let star = |t_s| Measurement::Star(StarMeasurement { q_eci_to_body: [0.0, 0.0, 0.0, 1.0], t_s });
-    assert_eq!(f.update(&[star(now + 0.01)]), Err(FilterError::FromTheFuture));
+    let star = |t_s| {
+        Measurement::Star(StarMeasurement {
+            q_eci_to_body: [0.0, 0.0, 0.0, 1.0],
+            t_s,
+        })
+    };
+    assert_eq!(
+        f.update(&[star(now + 0.01)]),
+        Err(FilterError::FromTheFuture)
+    );
     assert_eq!(f.update(&[star(now - 1.5)]), Err(FilterError::TooOld));
     // Within max_latency_s (1 s) but before the filter started: no history to carry it.
     assert_eq!(f.update(&[star(now - 0.9)]), Err(FilterError::TooOld));
-    let bad_slot = Measurement::Vector(VectorMeasurement { slot: 3, dir_sensor: [0.0, 0.0, 1.0], ref_eci: [0.0, 0.0, 1.0], t_s: now });
-    assert_eq!(f.update(&[star(now), bad_slot]), Err(FilterError::UnknownSensor { slot: 3 }));
-    assert_eq!(before, (f.estimate(), f.covariance()), "a refused set must change nothing");
+    let bad_slot = Measurement::Vector(VectorMeasurement {
+        slot: 3,
+        dir_sensor: [0.0, 0.0, 1.0],
+        ref_eci: [0.0, 0.0, 1.0],
+        t_s: now,
+    });
+    assert_eq!(
+        f.update(&[star(now), bad_slot]),
+        Err(FilterError::UnknownSensor { slot: 3 })
+    );
+    assert_eq!(
+        before,
+        (f.estimate(), f.covariance()),
+        "a refused set must change nothing"
+    );
 }
 
 #[test]
 fn carried_vector_measurement_matches_current_geometry() {
     // A noiseless magnetometer reading taken 0.25 s ago, carried forward by the gyro
     // history, predicts the current direction: the update leaves the state on truth.
-    let tc = TruthConfig { omega: slew, arw: 0.0, rrw: 0.0, mag_sigma: 0.0, ..truth::thesis_like(5) };
+    let tc = TruthConfig {
+        omega: slew,
+        arw: 0.0,
+        rrw: 0.0,
+        mag_sigma: 0.0,
+        ..truth::thesis_like(5)
+    };
     let mut truth = Truth::new(tc.clone(), 5);
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
     f.init(q32(&truth.q()), v32(&tc.bias0), 0.0).unwrap();
@@ -98,10 +141,18 @@ fn carried_vector_measurement_matches_current_geometry() {
         }
     }
     let o = old.unwrap();
-    let m = VectorMeasurement { slot: 2, dir_sensor: v32(&o.mag), ref_eci: v32(&o.mag_ref), t_s: o.t };
+    let m = VectorMeasurement {
+        slot: 2,
+        dir_sensor: v32(&o.mag),
+        ref_eci: v32(&o.mag_ref),
+        t_s: o.t,
+    };
     let rep = f.update(&[Measurement::Vector(m)]).unwrap();
     assert_eq!(rep.used, 1);
     let err = att_error(&truth.q(), &q64(f.estimate().unwrap().q_eci_to_body)).norm();
     // f32 resolution of a unit quaternion after 20 steps, ~1e-6 rad.
-    assert!(err < 5e-6, "error {err} rad after a carried noiseless update");
+    assert!(
+        err < 5e-6,
+        "error {err} rad after a carried noiseless update"
+    );
 }

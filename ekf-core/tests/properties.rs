@@ -3,12 +3,16 @@
 mod common;
 
 use common::{dcm, q64};
-use ekf_core::{FilterConfig, FilterError, Measurement, Mekf, Quat, StarMeasurement, VectorMeasurement};
+use ekf_core::{
+    FilterConfig, FilterError, Measurement, Mekf, Quat, StarMeasurement, VectorMeasurement,
+};
 use proptest::prelude::*;
 
 fn unit_quat() -> impl Strategy<Value = Quat> {
     (-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0)
-        .prop_filter_map("non-zero", |(a, b, c, d)| Quat::from_array([a, b, c, d]).normalized())
+        .prop_filter_map("non-zero", |(a, b, c, d)| {
+            Quat::from_array([a, b, c, d]).normalized()
+        })
 }
 
 /// Any f32 at all: NaN, ±Inf, huge, tiny, subnormal, and ordinary values.
@@ -29,15 +33,28 @@ fn any_vec3() -> impl Strategy<Value = [f32; 3]> {
 
 fn any_measurement() -> impl Strategy<Value = Measurement> {
     prop_oneof![
-        ([any_f32(), any_f32(), any_f32(), any_f32()], -2.0f64..0.5).prop_map(|(q, dt)| Measurement::Star(StarMeasurement { q_eci_to_body: q, t_s: 1.0 + dt })),
-        (0u8..5, any_vec3(), any_vec3(), -2.0f64..0.5).prop_map(|(slot, b, r, dt)| Measurement::Vector(VectorMeasurement { slot, dir_sensor: b, ref_eci: r, t_s: 1.0 + dt })),
+        ([any_f32(), any_f32(), any_f32(), any_f32()], -2.0f64..0.5).prop_map(|(q, dt)| {
+            Measurement::Star(StarMeasurement {
+                q_eci_to_body: q,
+                t_s: 1.0 + dt,
+            })
+        }),
+        (0u8..5, any_vec3(), any_vec3(), -2.0f64..0.5).prop_map(|(slot, b, r, dt)| {
+            Measurement::Vector(VectorMeasurement {
+                slot,
+                dir_sensor: b,
+                ref_eci: r,
+                t_s: 1.0 + dt,
+            })
+        }),
     ]
 }
 
 /// A filter at t = 1 s, after 20 steps of a gentle rotation.
 fn running_filter() -> Mekf {
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init([0.1, 0.2, 0.3, 0.9], [0.01, -0.02, 0.005], 0.0).unwrap();
+    f.init([0.1, 0.2, 0.3, 0.9], [0.01, -0.02, 0.005], 0.0)
+        .unwrap();
     for _ in 0..20 {
         f.propagate([0.02, -0.01, 0.03], 0.05).unwrap();
     }
@@ -50,9 +67,18 @@ fn assert_healthy(f: &Mekf) {
     assert!(e.q_eci_to_body.iter().all(|c| c.is_finite()));
     let n: f32 = e.q_eci_to_body.iter().map(|c| c * c).sum();
     assert!((n - 1.0).abs() < 1e-5, "quaternion norm² {n}");
-    assert!(e.gyro_bias_rad_s.iter().chain(e.rate_rad_s.iter()).all(|c| c.is_finite()));
+    assert!(
+        e.gyro_bias_rad_s
+            .iter()
+            .chain(e.rate_rad_s.iter())
+            .all(|c| c.is_finite())
+    );
     for i in 0..6 {
-        assert!(p[i][i] > 0.0 && p[i][i].is_finite(), "P[{i}][{i}] = {}", p[i][i]);
+        assert!(
+            p[i][i] > 0.0 && p[i][i].is_finite(),
+            "P[{i}][{i}] = {}",
+            p[i][i]
+        );
         for j in 0..6 {
             assert!(p[i][j].is_finite());
             assert_eq!(p[i][j], p[j][i], "P not symmetric at {i},{j}");
@@ -151,16 +177,34 @@ fn a_star_solution_ten_degrees_off_is_gated_and_changes_nothing() {
     for _ in 0..30 {
         let q = f.estimate().unwrap().q_eci_to_body;
         let t = f.estimate().unwrap().t_s;
-        f.update(&[Measurement::Star(StarMeasurement { q_eci_to_body: q, t_s: t })]).unwrap();
+        f.update(&[Measurement::Star(StarMeasurement {
+            q_eci_to_body: q,
+            t_s: t,
+        })])
+        .unwrap();
         f.propagate(e0.gyro_bias_rad_s, 0.05).unwrap();
     }
     let e = f.estimate().unwrap();
-    let off = Quat::from_rotation_vector(&ekf_core::math::Vec3::new(10f32.to_radians(), 0.0, 0.0)).mul(&Quat::from_array(e.q_eci_to_body));
+    let off = Quat::from_rotation_vector(&ekf_core::math::Vec3::new(10f32.to_radians(), 0.0, 0.0))
+        .mul(&Quat::from_array(e.q_eci_to_body));
     let before = (f.estimate(), f.covariance());
     let gated_before = f.health().star.gated;
-    let rep = f.update(&[Measurement::Star(StarMeasurement { q_eci_to_body: off.to_array(), t_s: e.t_s })]).unwrap();
+    let rep = f
+        .update(&[Measurement::Star(StarMeasurement {
+            q_eci_to_body: off.to_array(),
+            t_s: e.t_s,
+        })])
+        .unwrap();
     assert_eq!((rep.used, rep.gated), (0, 1));
     assert_eq!(f.health().star.gated, gated_before + 1);
-    assert!(f.health().star.last_nis > 1e4, "NIS {}", f.health().star.last_nis);
-    assert_eq!(before, (f.estimate(), f.covariance()), "a gated measurement must change nothing");
+    assert!(
+        f.health().star.last_nis > 1e4,
+        "NIS {}",
+        f.health().star.last_nis
+    );
+    assert_eq!(
+        before,
+        (f.estimate(), f.covariance()),
+        "a gated measurement must change nothing"
+    );
 }

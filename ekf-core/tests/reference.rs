@@ -19,16 +19,7 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
     // Both start from the first star-tracker solution with zero bias.
     let s0 = truth.step();
     f.init(q32(&s0.star), [0.0; 3], s0.t).unwrap();
-    let mut r = RefMekf::new(
-        s0.star,
-        common::V3::zeros(),
-        1e-3,
-        3f64.to_radians(),
-        cfg.gyro.arw_rad_sqrt_s as f64,
-        cfg.gyro.rrw_rad_s_sqrt_s as f64,
-        cfg.star_sigma_rad as f64,
-        cfg.gate_nis as f64,
-    );
+    let mut r = RefMekf::new(s0.star, common::V3::zeros(), &cfg);
     let mounts = truth::sun_mounts();
     let steps = (truth::ORBIT_S / tc.dt) as usize;
     let (mut max_ratio, mut sum_ratio2, mut n) = (0.0f64, 0.0f64, 0usize);
@@ -40,7 +31,11 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
         let mut set = heapless::Vec::<Measurement, 4>::new();
         let mut rset = Vec::new();
         if k % 20 == 0 {
-            set.push(Measurement::Star(StarMeasurement { q_eci_to_body: q32(&s.star), t_s: s.t })).unwrap();
+            set.push(Measurement::Star(StarMeasurement {
+                q_eci_to_body: q32(&s.star),
+                t_s: s.t,
+            }))
+            .unwrap();
             rset.push(RefMeas::Star(s.star));
         }
         if k % 4 == 0 {
@@ -53,7 +48,12 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
                         t_s: s.t,
                     }))
                     .unwrap();
-                    rset.push(RefMeas::Vector(*b, truth::sun_eci(), mounts[i], tc.sun_sigma));
+                    rset.push(RefMeas::Vector(
+                        *b,
+                        truth::sun_eci(),
+                        mounts[i],
+                        tc.sun_sigma,
+                    ));
                 }
             }
         }
@@ -64,10 +64,19 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
             t_s: s.t,
         }))
         .unwrap();
-        rset.push(RefMeas::Vector(s.mag, s.mag_ref, common::M3::identity(), cfg.vector_sensors[2].unwrap().sigma_rad as f64));
+        rset.push(RefMeas::Vector(
+            s.mag,
+            s.mag_ref,
+            common::M3::identity(),
+            cfg.vector_sensors[2].unwrap().sigma_rad as f64,
+        ));
         let rep = f.update(&set).unwrap();
         let (used, gated) = r.update(&rset);
-        assert_eq!((rep.used as usize, rep.gated as usize), (used, gated), "gating decisions differ at step {k}");
+        assert_eq!(
+            (rep.used as usize, rep.gated as usize),
+            (used, gated),
+            "gating decisions differ at step {k}"
+        );
         let e = f.estimate().unwrap();
         let diff = att_error(&q64(e.q_eci_to_body), &r.q);
         let sig = r.sigma_att();
@@ -82,12 +91,19 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
             // The filters' own 1σ agree too.
             for i in 0..3 {
                 let rel = (e.sigma[i] as f64 - sig[i]).abs() / sig[i];
-                assert!(rel < 0.02, "sigma differs by {rel} on axis {i} at t = {}", s.t);
+                assert!(
+                    rel < 0.02,
+                    "sigma differs by {rel} on axis {i} at t = {}",
+                    s.t
+                );
             }
         }
     }
     let rms_ratio = (sum_ratio2 / n as f64).sqrt();
-    println!("f32 - f64 attitude difference over 1σ: max {max_ratio:.4}, rms {rms_ratio:.4}; reference max error {:.4} deg", max_err_ref.to_degrees());
+    println!(
+        "f32 - f64 attitude difference over 1σ: max {max_ratio:.4}, rms {rms_ratio:.4}; reference max error {:.4} deg",
+        max_err_ref.to_degrees()
+    );
     // f32 carries ~7 digits; the attitude itself is resolved to 1e-7 rad against a σ of
     // ~3e-5 rad, so the two filters should sit within a few percent of one σ.
     assert!(max_ratio < 0.05, "f32 departs from f64 by {max_ratio} σ");

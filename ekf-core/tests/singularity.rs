@@ -35,7 +35,10 @@ fn no_jump_when_q4_crosses_zero() {
         let s = truth.step();
         f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
         if k % 20 == 0 {
-            let m = StarMeasurement { q_eci_to_body: q32(&s.star), t_s: s.t };
+            let m = StarMeasurement {
+                q_eci_to_body: q32(&s.star),
+                t_s: s.t,
+            };
             let rep = f.update(&[Measurement::Star(m)]).unwrap();
             assert_eq!(rep.used, 1, "star update gated at t = {}", s.t);
             let e = f.estimate().unwrap();
@@ -49,7 +52,12 @@ fn no_jump_when_q4_crosses_zero() {
                 traces.push(e.sigma[..3].iter().map(|x| x * x).sum::<f32>());
                 let err = att_error(&s.q, &q64(e.q_eci_to_body));
                 for i in 0..3 {
-                    assert!(err[i].abs() < 4.0 * e.sigma[i] as f64, "error {} rad > 4σ on axis {i} at t = {}", err[i], s.t);
+                    assert!(
+                        err[i].abs() < 4.0 * e.sigma[i] as f64,
+                        "error {} rad > 4σ on axis {i} at t = {}",
+                        err[i],
+                        s.t
+                    );
                 }
             }
         }
@@ -59,6 +67,10 @@ fn no_jump_when_q4_crosses_zero() {
     let min = traces.iter().cloned().fold(f32::INFINITY, f32::min);
     println!("attitude trace P after star updates, t ≥ 40 s: min {min:.3e}, max {max:.3e} rad²");
     // Steady state: the post-update covariance is the same at every star update.
-    assert!(max / min < 1.01, "covariance moved by {:.3}x across the crossing", max / min);
+    assert!(
+        max / min < 1.01,
+        "covariance moved by {:.3}x across the crossing",
+        max / min
+    );
     let _ = Q64::zeros();
 }

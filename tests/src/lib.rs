@@ -1,1 +1,1 @@
-//! x
+//! Cross-crate integration tests live in `tests/tests/`.

@@ -25,14 +25,27 @@ pub struct RefMekf {
 }
 
 impl RefMekf {
-    /// Start at `q`, `bias` with diagonal P₀.
-    pub fn new(q: Q64, bias: V3, sig_att: f64, sig_bias: f64, arw: f64, rrw: f64, star_sigma: f64, gate: f64) -> RefMekf {
+    /// Start at `q`, `bias` with diagonal P₀, noise figures and gate from the same
+    /// configuration the f32 filter is given (widened to f64).
+    pub fn new(q: Q64, bias: V3, cfg: &ekf_core::FilterConfig) -> RefMekf {
+        let (sig_att, sig_bias) = (
+            cfg.initial_sigma.attitude_rad as f64,
+            cfg.initial_sigma.bias_rad_s as f64,
+        );
         let mut p = Matrix6::zeros();
         for i in 0..3 {
             p[(i, i)] = sig_att * sig_att;
             p[(i + 3, i + 3)] = sig_bias * sig_bias;
         }
-        RefMekf { q: q.normalize(), bias, p, arw, rrw, star_sigma, gate }
+        RefMekf {
+            q: q.normalize(),
+            bias,
+            p,
+            arw: cfg.gyro.arw_rad_sqrt_s as f64,
+            rrw: cfg.gyro.rrw_rad_s_sqrt_s as f64,
+            star_sigma: cfg.star_sigma_rad as f64,
+            gate: cfg.gate_nis as f64,
+        }
     }
 
     /// Propagate over `dt` with the gyro sample.
@@ -47,7 +60,9 @@ impl RefMekf {
             let th = wn * dt;
             (
                 i3 - wx * (th.sin() / wn) + wx * wx * ((1.0 - th.cos()) / (wn * wn)),
-                wx * ((1.0 - th.cos()) / (wn * wn)) - i3 * dt - wx * wx * ((th - th.sin()) / (wn * wn * wn)),
+                wx * ((1.0 - th.cos()) / (wn * wn))
+                    - i3 * dt
+                    - wx * wx * ((th - th.sin()) / (wn * wn * wn)),
             )
         };
         let mut phi = Matrix6::identity();
@@ -64,11 +79,17 @@ impl RefMekf {
         self.p = phi * self.p * phi.transpose() + q;
         // Ω̄(ω) as a 4×4 matrix acting on q (Markley & Crassidis eq. 6.60).
         let c = (0.5 * wn * dt).cos();
-        let psi = if wn > 0.0 { w * ((0.5 * wn * dt).sin() / wn) } else { V3::zeros() };
+        let psi = if wn > 0.0 {
+            w * ((0.5 * wn * dt).sin() / wn)
+        } else {
+            V3::zeros()
+        };
         let mut om = Matrix4::zeros();
-        om.fixed_view_mut::<3, 3>(0, 0).copy_from(&(i3 * c - skew(&psi)));
+        om.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(i3 * c - skew(&psi)));
         om.fixed_view_mut::<3, 1>(0, 3).copy_from(&psi);
-        om.fixed_view_mut::<1, 3>(3, 0).copy_from(&(-psi.transpose()));
+        om.fixed_view_mut::<1, 3>(3, 0)
+            .copy_from(&(-psi.transpose()));
         om[(3, 3)] = c;
         self.q = (om * self.q).normalize();
     }
@@ -86,7 +107,10 @@ impl RefMekf {
                     {
                         // 2·vec(δq)/δq4, the residual that the reset below undoes exactly.
                         let d = super::qmul(qm, &super::qinv(&self.q));
-                        (V3::new(d[0], d[1], d[2]) * (2.0 / d[3]), self.star_sigma.powi(2))
+                        (
+                            V3::new(d[0], d[1], d[2]) * (2.0 / d[3]),
+                            self.star_sigma.powi(2),
+                        )
                     }
                 }
                 RefMeas::Vector(b, r_eci, mount, sigma) => {
@@ -95,7 +119,8 @@ impl RefMekf {
                     let b = b.normalize();
                     let hh = mount * (a * r_eci.normalize());
                     let c = b.dot(&hh);
-                    h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(skew(&b) * mount));
+                    h.fixed_view_mut::<3, 3>(0, 0)
+                        .copy_from(&(skew(&b) * mount));
                     ((b * c - hh) * (2.0 / (1.0 + c)), sigma * sigma)
                 }
             };
@@ -130,6 +155,10 @@ impl RefMekf {
 
     /// 1σ attitude per axis, rad.
     pub fn sigma_att(&self) -> V3 {
-        V3::new(self.p[(0, 0)].sqrt(), self.p[(1, 1)].sqrt(), self.p[(2, 2)].sqrt())
+        V3::new(
+            self.p[(0, 0)].sqrt(),
+            self.p[(1, 1)].sqrt(),
+            self.p[(2, 2)].sqrt(),
+        )
     }
 }

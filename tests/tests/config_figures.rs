@@ -1,0 +1,41 @@
+//! The default filter configuration carries the SPEC §4 / thesis figures, checked
+//! against conversions written out again here.
+
+use ekf_core::FilterConfig;
+
+const PI: f64 = std::f64::consts::PI;
+
+fn close(a: f32, b: f64, rel: f64) -> bool {
+    ((a as f64) - b).abs() <= rel * b.abs()
+}
+
+#[test]
+fn thesis_default_figures() {
+    let c = FilterConfig::thesis_default();
+    // ARW N = 0.028 °/√s → rad/√s.
+    assert!(close(c.gyro.arw_rad_sqrt_s, 0.028 * PI / 180.0, 1e-6));
+    // RRW K = 0.00018 °/√s³ taken as σu itself (not K/√3).
+    assert!(close(c.gyro.rrw_rad_s_sqrt_s, 0.00018 * PI / 180.0, 1e-6));
+    // 70″ 3σ → 1.131e-4 rad (SPEC §4).
+    assert!(close(c.star_sigma_rad, 1.131e-4, 1e-3));
+    // Sun sensors 0.1° rms, mounted R_y(20°) and R_y(160°).
+    let s1 = c.vector_sensors[0].unwrap();
+    let s2 = c.vector_sensors[1].unwrap();
+    assert!(close(s1.sigma_rad, 0.1 * PI / 180.0, 1e-6));
+    let a = 20f64.to_radians();
+    let want = [
+        [a.cos(), 0.0, -a.sin()],
+        [0.0, 1.0, 0.0],
+        [a.sin(), 0.0, a.cos()],
+    ];
+    for i in 0..3 {
+        for j in 0..3 {
+            assert!((s1.dcm_body_to_sensor[i][j] as f64 - want[i][j]).abs() < 1e-6);
+        }
+    }
+    let b = 160f64.to_radians();
+    assert!((s2.dcm_body_to_sensor[0][2] as f64 + b.sin()).abs() < 1e-6);
+    assert!((s2.dcm_body_to_sensor[2][2] as f64 - b.cos()).abs() < 1e-6);
+    // Initial bias error 3 °/s (ADIS16405 datasheet).
+    assert!(close(c.initial_sigma.bias_rad_s, 3.0 * PI / 180.0, 1e-6));
+}

@@ -1,0 +1,170 @@
+//! `cargo xtask <task>`: project tasks that take more than one cargo command.
+//!
+//! - `size`: flash and static RAM of `ekf-core` (and `sensor-drivers`) compiled for
+//!   `thumbv7em-none-eabihf`, `thumbv6m-none-eabi` and `msp430-none-elf` (nightly,
+//!   `-Z build-std=core`), measured with `llvm-size` on the library's object code
+//!   (profile `size`: release without LTO), and of the linked `firmware-stm32` image.
+//! - `qemu`: build `firmware-stm32` and run it on QEMU's netduinoplus2 (STM32F405).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+fn main() -> ExitCode {
+    let task = std::env::args().nth(1);
+    let result = match task.as_deref() {
+        Some("size") => size(),
+        Some("qemu") => qemu(),
+        _ => {
+            eprintln!(
+                "usage: cargo xtask <size|qemu>\n  size  flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu  run firmware-stm32 under qemu-system-arm (netduinoplus2)"
+            );
+            return ExitCode::from(2);
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask sits in the workspace")
+        .to_path_buf()
+}
+
+fn run(cmd: &mut Command) -> Result<String, String> {
+    let out = cmd
+        .current_dir(root())
+        .output()
+        .map_err(|e| format!("{cmd:?}: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{cmd:?} failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+fn llvm_size() -> Result<PathBuf, String> {
+    let sysroot = run(Command::new("rustc").args(["--print", "sysroot"]))?;
+    let host = run(Command::new("rustc").args(["--print", "host-tuple"]))?;
+    let p = Path::new(sysroot.trim())
+        .join("lib/rustlib")
+        .join(host.trim())
+        .join("bin/llvm-size");
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(format!(
+            "{} not found: add the llvm-tools component",
+            p.display()
+        ))
+    }
+}
+
+/// (text, data, bss) summed over the objects of an archive or one ELF file.
+fn sizes(llvm_size: &Path, file: &Path) -> Result<(u64, u64, u64), String> {
+    let out = run(Command::new(llvm_size).arg("-t").arg(file))?;
+    let line = out
+        .lines()
+        .find(|l| l.contains("(TOTALS)"))
+        .or_else(|| out.lines().nth(1))
+        .ok_or("no llvm-size output")?;
+    let n: Vec<u64> = line
+        .split_whitespace()
+        .take(3)
+        .map(|x| x.parse().unwrap_or(0))
+        .collect();
+    Ok((n[0], n[1], n[2]))
+}
+
+fn size() -> Result<(), String> {
+    let ls = llvm_size()?;
+    println!(
+        "{:<24} {:<16} {:>10} {:>10} {:>10}",
+        "target", "crate", "text [B]", "data [B]", "bss [B]"
+    );
+    for target in [
+        "thumbv7em-none-eabihf",
+        "thumbv6m-none-eabi",
+        "msp430-none-elf",
+    ] {
+        for krate in ["ekf-core", "sensor-drivers"] {
+            let mut cmd = Command::new("cargo");
+            if target.starts_with("msp430") {
+                cmd.args(["+nightly", "build", "-Z", "build-std=core"]);
+            } else {
+                cmd.arg("build");
+            }
+            cmd.args([
+                "--quiet",
+                "--profile",
+                "size",
+                "--target",
+                target,
+                "-p",
+                krate,
+            ]);
+            run(&mut cmd)?;
+            let lib = root()
+                .join("target")
+                .join(target)
+                .join("size")
+                .join(format!("lib{}.rlib", krate.replace('-', "_")));
+            let (t, d, b) = sizes(&ls, &lib)?;
+            println!("{target:<24} {krate:<16} {t:>10} {d:>10} {b:>10}");
+        }
+    }
+    run(Command::new("cargo").args([
+        "build",
+        "--quiet",
+        "--release",
+        "-p",
+        "firmware-stm32",
+        "--target",
+        "thumbv7em-none-eabihf",
+    ]))?;
+    let fw = root().join("target/thumbv7em-none-eabihf/release/firmware-stm32");
+    let (t, d, b) = sizes(&ls, &fw)?;
+    println!(
+        "{:<24} {:<16} {t:>10} {d:>10} {b:>10}",
+        "thumbv7em-none-eabihf", "firmware (image)"
+    );
+    println!(
+        "flash = text + data; static RAM = data + bss. Library rows are the crate's own object code."
+    );
+    Ok(())
+}
+
+fn qemu() -> Result<(), String> {
+    run(Command::new("cargo").args([
+        "build",
+        "--quiet",
+        "--release",
+        "-p",
+        "firmware-stm32",
+        "--target",
+        "thumbv7em-none-eabihf",
+    ]))?;
+    let fw = root().join("target/thumbv7em-none-eabihf/release/firmware-stm32");
+    let out = run(Command::new("qemu-system-arm")
+        .args([
+            "-cpu",
+            "cortex-m4",
+            "-machine",
+            "netduinoplus2",
+            "-nographic",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-kernel",
+        ])
+        .arg(&fw))?;
+    print!("{out}");
+    Ok(())
+}
