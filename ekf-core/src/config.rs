@@ -20,11 +20,138 @@ impl GyroNoise {
     /// N = 0.028 °/√s, K = 0.00018 °/√s³.
     #[must_use]
     pub fn adis16405() -> GyroNoise {
+        GyroNoise::from_datasheet(
+            Arw::DegPerSqrtSecond(0.028),
+            Rrw::DegPerSecondPerSqrtSecond(0.00018),
+        )
+    }
+}
+
+/// Angle random walk as a datasheet or Allan-variance plot gives it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Arw {
+    /// °/√hr (most datasheets).
+    DegPerSqrtHour(f32),
+    /// °/√s (the thesis's Allan-variance figure N).
+    DegPerSqrtSecond(f32),
+}
+
+/// Rate random walk (IEEE Std 952 coefficient K) as a datasheet gives it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Rrw {
+    /// °/hr/√hr.
+    DegPerHourPerSqrtHour(f32),
+    /// °/s/√s = °/√s³ (the thesis's K).
+    DegPerSecondPerSqrtSecond(f32),
+}
+
+impl GyroNoise {
+    /// From datasheet figures, through the named conversions of [`crate::units`].
+    #[must_use]
+    pub fn from_datasheet(arw: Arw, rrw: Rrw) -> GyroNoise {
         GyroNoise {
-            arw_rad_sqrt_s: units::arw_deg_per_sqrt_s(0.028),
-            rrw_rad_s_sqrt_s: units::rrw_deg_per_s_sqrt_s(0.00018),
+            arw_rad_sqrt_s: match arw {
+                Arw::DegPerSqrtHour(n) => units::arw_deg_per_sqrt_hr(n),
+                Arw::DegPerSqrtSecond(n) => units::arw_deg_per_sqrt_s(n),
+            },
+            rrw_rad_s_sqrt_s: match rrw {
+                Rrw::DegPerHourPerSqrtHour(k) => units::rrw_deg_per_hr_sqrt_hr(k),
+                Rrw::DegPerSecondPerSqrtSecond(k) => units::rrw_deg_per_s_sqrt_s(k),
+            },
         }
     }
+}
+
+/// A vector sensor's direction noise as its datasheet gives it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum VectorNoise {
+    /// Direction error, degrees rms (sun sensors).
+    DegRms(f32),
+    /// Per-axis noise of a field sensor and the typical field magnitude, same unit
+    /// (magnetometers: e.g. 1.25e-7 T rms on 30e-6 T).
+    FieldRms {
+        /// Noise per axis, 1σ.
+        noise: f32,
+        /// Typical field magnitude.
+        magnitude: f32,
+    },
+}
+
+/// A vector sensor as its datasheet and the mechanical drawing give it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct VectorSensorFigures {
+    /// Rotation body → sensor, row-major.
+    pub dcm_body_to_sensor: [[f32; 3]; 3],
+    /// Direction noise.
+    pub noise: VectorNoise,
+}
+
+/// Every filter input in datasheet units; [`FilterConfig::from_datasheet`] converts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct DatasheetFigures {
+    /// Gyro angle random walk.
+    pub gyro_arw: Arw,
+    /// Gyro rate random walk.
+    pub gyro_rrw: Rrw,
+    /// Gyro initial bias error, °/s (1σ used for P₀).
+    pub gyro_initial_bias_deg_s: f32,
+    /// Gyro range, °/s; faster samples are refused.
+    pub gyro_range_deg_s: f32,
+    /// Star-tracker accuracy, arcsec 3σ per axis.
+    pub star_arcsec_3sigma: f32,
+    /// Vector sensors by slot.
+    pub vector_sensors: [Option<VectorSensorFigures>; MAX_VECTOR_SENSORS],
+    /// Initial attitude uncertainty, degrees 1σ per axis (P₀).
+    pub initial_attitude_deg: f32,
+}
+
+impl DatasheetFigures {
+    /// The thesis's sensor set (SPEC §4): ADIS16405 gyro (N = 0.028 °/√s,
+    /// K = 0.00018 °/√s³, initial bias 3 °/s, ±300 °/s), a 70″ (3σ) star tracker, two
+    /// SS-411 sun sensors at 0.1° rms mounted `R_y(20°)` (slot 0) and `R_y(160°)`
+    /// (slot 1), and the ADIS16405 magnetometer, body-aligned (slot 2), 1.25 mgauss
+    /// (1.25e-7 T) rms on a ~30 µT field; 30° initial attitude uncertainty.
+    #[must_use]
+    pub fn thesis() -> DatasheetFigures {
+        let sun = |a| VectorSensorFigures {
+            dcm_body_to_sensor: rot_y(a),
+            noise: VectorNoise::DegRms(0.1),
+        };
+        DatasheetFigures {
+            gyro_arw: Arw::DegPerSqrtSecond(0.028),
+            gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(0.00018),
+            gyro_initial_bias_deg_s: 3.0,
+            gyro_range_deg_s: 300.0,
+            star_arcsec_3sigma: 70.0,
+            vector_sensors: [
+                Some(sun(20.0)),
+                Some(sun(160.0)),
+                Some(VectorSensorFigures {
+                    dcm_body_to_sensor: rot_y(0.0),
+                    noise: VectorNoise::FieldRms {
+                        noise: 1.25e-7,
+                        magnitude: 30e-6,
+                    },
+                }),
+                None,
+            ],
+            initial_attitude_deg: 30.0,
+        }
+    }
+}
+
+/// `R_y(a) = [[cos a, 0, −sin a], [0, 1, 0], [sin a, 0, cos a]]` (SPEC §4, the thesis's
+/// `DCM(2,a)`), `a` in degrees.
+#[must_use]
+pub fn rot_y(angle_deg: f32) -> [[f32; 3]; 3] {
+    let a = angle_deg * units::DEG;
+    let (s, c) = (libm::sinf(a), libm::cosf(a));
+    [[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]]
 }
 
 /// One vector sensor: its mounting and its direction noise.
@@ -48,14 +175,11 @@ impl VectorSensorConfig {
         }
     }
 
-    /// A sensor rotated by `angle_deg` about body y, with the SPEC §4 / thesis
-    /// `DCM(2,a)` matrix `R_y(a) = [[cos a, 0, −sin a], [0, 1, 0], [sin a, 0, cos a]]`.
+    /// A sensor rotated by `angle_deg` about body y ([`rot_y`]).
     #[must_use]
     pub fn rot_y_deg(angle_deg: f32, sigma_rad: f32) -> VectorSensorConfig {
-        let a = angle_deg * units::DEG;
-        let (s, c) = (libm::sinf(a), libm::cosf(a));
         VectorSensorConfig {
-            dcm_body_to_sensor: [[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]],
+            dcm_body_to_sensor: rot_y(angle_deg),
             sigma_rad,
         }
     }
@@ -100,31 +224,42 @@ pub struct FilterConfig {
 pub const CHI2_3_999: f32 = 16.27;
 
 impl FilterConfig {
-    /// The thesis's sensor set (SPEC §4): ADIS16405 gyro, a 70″ (3σ) star tracker, two
-    /// SS-411 sun sensors at 0.1° rms mounted `R_y(20°)` and `R_y(160°)` (slots 0 and
-    /// 1), and a body-aligned magnetometer (slot 2) at 1.25e-7 T rms on a ~30 µT field.
-    /// P₀: 30° attitude, 3 °/s bias (ADIS16405 initial bias error).
+    /// [`DatasheetFigures::thesis`] converted, with a 99.9 % gate, 1 s latency limit,
+    /// 1 s step limit.
     #[must_use]
     pub fn thesis_default() -> FilterConfig {
-        let sun = units::deg_rms(0.1);
+        FilterConfig::from_datasheet(&DatasheetFigures::thesis())
+    }
+
+    /// Convert datasheet figures (each through a named [`crate::units`] function) and
+    /// take the default limits: gate [`CHI2_3_999`], `max_latency_s` 1 s, `max_dt_s` 1 s,
+    /// floors 1e-16 rad² and 1e-20 (rad/s)². Check the result with [`Self::validate`]
+    /// (done by [`crate::Mekf::new`]).
+    #[must_use]
+    pub fn from_datasheet(d: &DatasheetFigures) -> FilterConfig {
+        let mut vector_sensors = [None; MAX_VECTOR_SENSORS];
+        for (out, v) in vector_sensors.iter_mut().zip(d.vector_sensors.iter()) {
+            *out = v.map(|v| VectorSensorConfig {
+                dcm_body_to_sensor: v.dcm_body_to_sensor,
+                sigma_rad: match v.noise {
+                    VectorNoise::DegRms(x) => units::deg_rms(x),
+                    VectorNoise::FieldRms { noise, magnitude } => {
+                        units::vector_noise_to_angle(noise, magnitude)
+                    }
+                },
+            });
+        }
         FilterConfig {
-            gyro: GyroNoise::adis16405(),
-            star_sigma_rad: units::arcsec_3sigma(70.0),
-            vector_sensors: [
-                Some(VectorSensorConfig::rot_y_deg(20.0, sun)),
-                Some(VectorSensorConfig::rot_y_deg(160.0, sun)),
-                Some(VectorSensorConfig::body_aligned(
-                    units::vector_noise_to_angle(1.25e-7, 30e-6),
-                )),
-                None,
-            ],
+            gyro: GyroNoise::from_datasheet(d.gyro_arw, d.gyro_rrw),
+            star_sigma_rad: units::arcsec_3sigma(d.star_arcsec_3sigma),
+            vector_sensors,
             initial_sigma: InitialSigma {
-                attitude_rad: units::deg_rms(30.0),
-                bias_rad_s: units::deg_per_s(3.0),
+                attitude_rad: units::deg_rms(d.initial_attitude_deg),
+                bias_rad_s: units::deg_per_s(d.gyro_initial_bias_deg_s),
             },
             gate_nis: CHI2_3_999,
             max_latency_s: 1.0,
-            max_rate_rad_s: units::deg_per_s(300.0),
+            max_rate_rad_s: units::deg_per_s(d.gyro_range_deg_s),
             max_dt_s: 1.0,
             p_floor: [1e-16, 1e-20],
         }

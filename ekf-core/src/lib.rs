@@ -44,7 +44,10 @@ pub mod quat;
 mod types;
 pub mod units;
 
-pub use config::{FilterConfig, GyroNoise, InitialSigma, MAX_VECTOR_SENSORS, VectorSensorConfig};
+pub use config::{
+    Arw, DatasheetFigures, FilterConfig, GyroNoise, InitialSigma, MAX_VECTOR_SENSORS, Rrw,
+    VectorNoise, VectorSensorConfig, VectorSensorFigures,
+};
 pub use error::{ConfigError, FilterError};
 pub use filter::{HISTORY_LEN, Mekf, layout};
 pub use quat::Quat;

@@ -39,3 +39,24 @@ fn thesis_default_figures() {
     // Initial bias error 3 °/s (ADIS16405 datasheet).
     assert!(close(c.initial_sigma.bias_rad_s, 3.0 * PI / 180.0, 1e-6));
 }
+
+#[test]
+fn datasheet_unit_variants_agree() {
+    use ekf_core::{Arw, GyroNoise, Rrw};
+    // 0.028 °/√s × √3600 s/hr = 1.68 °/√hr; 0.00018 °/s/√s × 3600 × 60 = 38.88 °/hr/√hr.
+    let a = GyroNoise::from_datasheet(
+        Arw::DegPerSqrtSecond(0.028),
+        Rrw::DegPerSecondPerSqrtSecond(0.00018),
+    );
+    let b = GyroNoise::from_datasheet(Arw::DegPerSqrtHour(1.68), Rrw::DegPerHourPerSqrtHour(38.88));
+    assert!(close(b.arw_rad_sqrt_s, a.arw_rad_sqrt_s as f64, 1e-6));
+    assert!(close(b.rrw_rad_s_sqrt_s, a.rrw_rad_s_sqrt_s as f64, 1e-6));
+    // Magnetometer: 1.25e-7 T on 30 µT is 4.17e-3 rad.
+    let c = FilterConfig::thesis_default();
+    assert!(close(
+        c.vector_sensors[2].unwrap().sigma_rad,
+        1.25e-7 / 30e-6,
+        1e-6
+    ));
+    assert!(close(c.max_rate_rad_s, 300.0 * PI / 180.0, 1e-6));
+}
