@@ -160,7 +160,7 @@ pub fn judge(v: [f32; 3], fit: i8, geometry: i8, cfg: &Ss411Config) -> SunReadin
     } else {
         0.0
     };
-    if !((n - 1.0).abs() <= cfg.unit_tolerance) {
+    if (n - 1.0).abs().is_nan() || (n - 1.0).abs() > cfg.unit_tolerance {
         r.validity = SunValidity::NotUnitLength;
         return r;
     }

@@ -228,6 +228,12 @@ impl FrameDecoder {
                 self.state = State::Body;
                 self.store(slip::FESC)
             }
+            // A FEND is always a boundary: it ends the broken frame and opens the next.
+            (State::Escape, slip::FEND) => {
+                self.buf.clear();
+                self.state = State::Body;
+                Err(FrameError::BadEscape)
+            }
             (State::Escape, _) => {
                 self.reset();
                 Err(FrameError::BadEscape)
