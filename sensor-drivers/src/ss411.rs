@@ -232,17 +232,22 @@ where
 
     /// Read the sun vector and qualities of the last measurement and judge them.
     pub fn read_sun_vector(&mut self) -> Result<SunReading, Error<U::Error>> {
-        let r = self.telemetry(CHANNEL_SUN_VECTOR, 15)?;
-        let f = |i: usize| f32::from_le_bytes([r[i], r[i + 1], r[i + 2], r[i + 3]]);
-        let native = [f(1), f(5), f(9)];
-        let v = self.cfg.axes.apply(native).ok_or(Error::InvalidConfig)?;
-        Ok(judge(v, r[13] as i8, r[14] as i8, &self.cfg))
+        let r = self.link.transact(
+            self.cfg.address,
+            Command::AppTelemetry,
+            &[CHANNEL_SUN_VECTOR],
+        )?;
+        decode_sun_vector(&r, &self.cfg)
     }
 
     /// Sensor temperature, °C.
     pub fn read_temperature(&mut self) -> Result<f32, Error<U::Error>> {
-        let r = self.telemetry(CHANNEL_TEMPERATURE, 5)?;
-        Ok(f32::from_le_bytes([r[1], r[2], r[3], r[4]]))
+        let r = self.link.transact(
+            self.cfg.address,
+            Command::AppTelemetry,
+            &[CHANNEL_TEMPERATURE],
+        )?;
+        decode_temperature(&r)
     }
 
     /// Start, wait for and read one measurement.
@@ -262,18 +267,40 @@ where
         let r = self
             .link
             .transact(self.cfg.address, Command::AppTelemetry, &[channel])?;
-        if r.len() != len {
-            return Err(Error::WrongLength {
-                expected: len,
-                got: r.len(),
-            });
-        }
-        if r[0] != channel {
-            return Err(Error::WrongChannel {
-                expected: channel,
-                got: r[0],
-            });
-        }
+        check_channel(&r, channel, len)?;
         Ok(r)
     }
+}
+
+/// A telemetry reply must be `len` bytes and start with its channel number.
+fn check_channel<E>(r: &[u8], channel: u8, len: usize) -> Result<(), Error<E>> {
+    if r.len() != len {
+        return Err(Error::WrongLength {
+            expected: len,
+            got: r.len(),
+        });
+    }
+    if r[0] != channel {
+        return Err(Error::WrongChannel {
+            expected: channel,
+            got: r[0],
+        });
+    }
+    Ok(())
+}
+
+/// Decode APP-TELEMETRY channel 6 data `[6][x f32][y f32][z f32][fit i8][geometry i8]`
+/// and judge it against `cfg`.
+pub fn decode_sun_vector<E>(r: &[u8], cfg: &Ss411Config) -> Result<SunReading, Error<E>> {
+    check_channel(r, CHANNEL_SUN_VECTOR, 15)?;
+    let f = |i: usize| f32::from_le_bytes([r[i], r[i + 1], r[i + 2], r[i + 3]]);
+    let native = [f(1), f(5), f(9)];
+    let v = cfg.axes.apply(native).ok_or(Error::InvalidConfig)?;
+    Ok(judge(v, r[13] as i8, r[14] as i8, cfg))
+}
+
+/// Decode APP-TELEMETRY channel 14 data `[14][temperature f32]`, °C.
+pub fn decode_temperature<E>(r: &[u8]) -> Result<f32, Error<E>> {
+    check_channel(r, CHANNEL_TEMPERATURE, 5)?;
+    Ok(f32::from_le_bytes([r[1], r[2], r[3], r[4]]))
 }

@@ -99,8 +99,8 @@ pub struct StarResult {
     pub return_code: u32,
     /// Time the image was taken, s on the tracker's clock.
     pub epoch_s: f64,
-    /// The solution, if the return code has [`StarTrackerConfig::required_code`] and
-    /// the quaternion is finite and unit to tolerance.
+    /// The solution, if the return code has [`StarTrackerConfig::required_code`], the
+    /// quaternion is finite and unit to tolerance, and the rate is finite in f32.
     pub attitude: Option<Attitude>,
 }
 
@@ -176,10 +176,11 @@ pub fn decode_result<E>(data: &[u8], cfg: &StarTrackerConfig) -> Result<StarResu
         if q_eb[3] < 0.0 {
             q_eb = q_eb.map(|c| -c);
         }
-        let rate_b = rotate(m_inv, rate);
-        Some(Attitude {
+        let rate_b = rotate(m_inv, rate).map(|c| c as f32);
+        // A rate beyond f32's range is no solution either.
+        rate_b.iter().all(|c| c.is_finite()).then_some(Attitude {
             q_eci_to_body: q_eb.map(|c| c as f32),
-            rate_rad_s: rate_b.map(|c| c as f32),
+            rate_rad_s: rate_b,
         })
     } else {
         None
