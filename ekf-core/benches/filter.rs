@@ -44,6 +44,7 @@ fn bench(c: &mut Criterion) {
         dir_sensor: b_body.into(),
         ref_eci: r.into(),
         t_s: e.t_s,
+        sigma_rad: None,
     })];
     c.bench_function("update vector sensor", |b| {
         b.iter_batched_ref(

@@ -45,6 +45,8 @@ pub enum FilterError {
     RateOutOfRange,
     /// The step is not positive or exceeds the configured maximum.
     BadTimeStep,
+    /// A per-measurement σ is not positive and finite.
+    BadSigma,
     /// A measurement names a vector-sensor slot that is not configured.
     UnknownSensor {
         /// The slot named.

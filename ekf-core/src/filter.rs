@@ -76,6 +76,7 @@ enum Prepared {
         slot: usize,
         b: Vec3,
         r: Vec3,
+        sigma: f32,
         extra_var: f32,
     },
 }
@@ -295,11 +296,11 @@ impl Mekf {
                     slot,
                     b,
                     r,
+                    sigma,
                     extra_var,
                 } => {
                     let m_i = self.mounts[slot];
                     let ar = a_hat * r;
-                    let sigma = self.vector_sigma(slot);
                     (
                         tangent_residual(&b, &(m_i * ar)),
                         cross_matrix(&b) * m_i,
@@ -415,10 +416,6 @@ impl Mekf {
         }
     }
 
-    fn vector_sigma(&self, slot: usize) -> f32 {
-        self.cfg.vector_sensors[slot].map_or(0.0, |c| c.sigma_rad)
-    }
-
     /// Check a measurement and carry it forward to the filter epoch.
     fn prepare(&self, st: &State, m: &Measurement) -> Result<Prepared, FilterError> {
         let t = m.t_s();
@@ -453,7 +450,12 @@ impl Mekf {
                 })
             }
             Measurement::Vector(v) => {
-                let (slot, _) = self.sensor(v.slot)?;
+                let (slot, cfg) = self.sensor(v.slot)?;
+                let sigma = match v.sigma_rad {
+                    None => cfg.sigma_rad,
+                    Some(s) if s.is_finite() && s > 0.0 => s,
+                    Some(_) => return Err(FilterError::BadSigma),
+                };
                 let b = normalize3(&finite3(&v.dir_sensor)?).ok_or(FilterError::ZeroLength)?;
                 let r = normalize3(&finite3(&v.ref_eci)?).ok_or(FilterError::ZeroLength)?;
                 let b = if age > TIME_EPS {
@@ -466,6 +468,7 @@ impl Mekf {
                     slot,
                     b,
                     r,
+                    sigma,
                     extra_var,
                 })
             }

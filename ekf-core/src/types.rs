@@ -25,6 +25,10 @@ pub struct VectorMeasurement {
     pub ref_eci: [f32; 3],
     /// Time of the measurement, s on the filter's clock.
     pub t_s: f64,
+    /// This measurement's 1σ direction error per axis, rad, when it differs from the
+    /// configured one — e.g. a magnetometer's `σ_B / |B|` as the field strength changes
+    /// along the orbit. `None` uses [`crate::VectorSensorConfig::sigma_rad`].
+    pub sigma_rad: Option<f32>,
 }
 
 /// One measurement of a set handed to [`crate::Mekf::update`].

@@ -45,6 +45,7 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
                             dir_sensor: v32(b),
                             ref_eci: v32(&truth::sun_eci()),
                             t_s: s.t,
+                            sigma_rad: None,
                         }))
                         .unwrap();
                     }
@@ -55,6 +56,7 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
                 dir_sensor: v32(&s.mag),
                 ref_eci: v32(&s.mag_ref),
                 t_s: s.t,
+                sigma_rad: None,
             }))
             .unwrap();
         }

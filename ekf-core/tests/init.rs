@@ -151,12 +151,14 @@ fn filter_initialises_from_mounted_sun_sensor_and_magnetometer() {
             dir_sensor: v32(&sun_s),
             ref_eci: v32(&sun),
             t_s: 5.0,
+            sigma_rad: None,
         },
         VectorMeasurement {
             slot: 2,
             dir_sensor: v32(&(a * mag)),
             ref_eci: v32(&mag),
             t_s: 5.0,
+            sigma_rad: None,
         },
     ];
     f.init_from_vectors(&ms, [0.0; 3]).unwrap();
@@ -177,6 +179,7 @@ fn filter_initialises_from_mounted_sun_sensor_and_magnetometer() {
             dir_sensor: v32(&sun2),
             ref_eci: v32(&sun),
             t_s: 5.0,
+            sigma_rad: None,
         },
     ];
     f3.init_from_vectors(&ms3, [0.0; 3]).unwrap();

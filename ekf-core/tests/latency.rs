@@ -106,6 +106,7 @@ fn time_tags_outside_the_window_are_refused() {
         dir_sensor: [0.0, 0.0, 1.0],
         ref_eci: [0.0, 0.0, 1.0],
         t_s: now,
+        sigma_rad: None,
     });
     assert_eq!(
         f.update(&[star(now), bad_slot]),
@@ -146,6 +147,7 @@ fn carried_vector_measurement_matches_current_geometry() {
         dir_sensor: v32(&o.mag),
         ref_eci: v32(&o.mag_ref),
         t_s: o.t,
+        sigma_rad: None,
     };
     let rep = f.update(&[Measurement::Vector(m)]).unwrap();
     assert_eq!(rep.used, 1);

@@ -39,14 +39,22 @@ fn any_measurement() -> impl Strategy<Value = Measurement> {
                 t_s: 1.0 + dt,
             })
         }),
-        (0u8..5, any_vec3(), any_vec3(), -2.0f64..0.5).prop_map(|(slot, b, r, dt)| {
-            Measurement::Vector(VectorMeasurement {
-                slot,
-                dir_sensor: b,
-                ref_eci: r,
-                t_s: 1.0 + dt,
-            })
-        }),
+        (
+            0u8..5,
+            any_vec3(),
+            any_vec3(),
+            -2.0f64..0.5,
+            proptest::option::of(any_f32())
+        )
+            .prop_map(|(slot, b, r, dt, sigma_rad)| {
+                Measurement::Vector(VectorMeasurement {
+                    slot,
+                    dir_sensor: b,
+                    ref_eci: r,
+                    t_s: 1.0 + dt,
+                    sigma_rad,
+                })
+            }),
     ]
 }
 
@@ -147,7 +155,7 @@ proptest! {
         prop_assert_eq!(f.update(&[m]), Err(FilterError::NonFinite));
         let mut b = [0.0f32, 0.0, 1.0];
         b[i % 3] = bad;
-        let v = Measurement::Vector(VectorMeasurement { slot: 2, dir_sensor: b, ref_eci: [0.0, 0.0, 1.0], t_s: 1.0 });
+        let v = Measurement::Vector(VectorMeasurement { slot: 2, dir_sensor: b, ref_eci: [0.0, 0.0, 1.0], t_s: 1.0, sigma_rad: None });
         prop_assert_eq!(f.update(&[v]), Err(FilterError::NonFinite));
         prop_assert_eq!(before, (f.estimate(), f.covariance()));
     }
@@ -207,4 +215,48 @@ fn a_star_solution_ten_degrees_off_is_gated_and_changes_nothing() {
         (f.estimate(), f.covariance()),
         "a gated measurement must change nothing"
     );
+}
+
+#[test]
+fn a_per_measurement_sigma_sets_the_weight() {
+    // One magnetometer reading 0.05° off the prediction, with a 1 mrad prior: the
+    // correction is the scalar Kalman gain P/(P + σ²) of the residual, so the σ given
+    // with the measurement, not the configured one, must set it.
+    let run = |sigma: Option<f32>| {
+        let mut cfg = FilterConfig::thesis_default();
+        cfg.initial_sigma.attitude_rad = 1e-3;
+        let mut f = Mekf::new(cfg).unwrap();
+        f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 0.0).unwrap();
+        let a = 0.05f32.to_radians();
+        let m = Measurement::Vector(VectorMeasurement {
+            slot: 2,
+            dir_sensor: [a.sin(), 0.0, a.cos()],
+            ref_eci: [0.0, 0.0, 1.0],
+            t_s: 0.0,
+            sigma_rad: sigma,
+        });
+        f.update(&[m]).unwrap();
+        let q = f.estimate().unwrap().q_eci_to_body;
+        2.0 * (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt()
+    };
+    let p = 1e-3f32 * 1e-3;
+    for s in [1e-3f32, 1e-2] {
+        let moved = run(Some(s));
+        // Scalar Kalman gain on the observed axis: P/(P + σ²) of the 0.5° residual.
+        let want = p / (p + s * s) * 0.05f32.to_radians();
+        assert!(
+            (moved - want).abs() < 0.02 * want,
+            "σ {s}: moved {moved}, want {want}"
+        );
+    }
+    let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
+    f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 0.0).unwrap();
+    let m = Measurement::Vector(VectorMeasurement {
+        slot: 2,
+        dir_sensor: [0.0, 0.0, 1.0],
+        ref_eci: [0.0, 0.0, 1.0],
+        t_s: 0.0,
+        sigma_rad: Some(-1.0),
+    });
+    assert_eq!(f.update(&[m]), Err(FilterError::BadSigma));
 }

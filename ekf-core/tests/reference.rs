@@ -46,6 +46,7 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
                         dir_sensor: v32(b),
                         ref_eci: v32(&truth::sun_eci()),
                         t_s: s.t,
+                        sigma_rad: None,
                     }))
                     .unwrap();
                     rset.push(RefMeas::Vector(
@@ -62,6 +63,7 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
             dir_sensor: v32(&s.mag),
             ref_eci: v32(&s.mag_ref),
             t_s: s.t,
+            sigma_rad: None,
         }))
         .unwrap();
         rset.push(RefMeas::Vector(

@@ -1,0 +1,189 @@
+//! NSP as a device sees it: SLIP frames `[dest][src][MCF][data][CRC lo][CRC hi]`,
+//! CRC-16/MCRF4XX by a 256-entry table, replies with the ACK bit.
+
+use std::collections::VecDeque;
+use std::convert::Infallible;
+
+const FEND: u8 = 0xC0;
+const FESC: u8 = 0xDB;
+const TFEND: u8 = 0xDC;
+const TFESC: u8 = 0xDD;
+
+/// MCF bits.
+pub const MCF_POLL: u8 = 0x80;
+/// ACK bit of a reply.
+pub const MCF_ACK: u8 = 0x20;
+
+/// CRC-16/MCRF4XX table: reflected CCITT polynomial 0x8408.
+const CRC_TABLE: [u16; 256] = {
+    let mut t = [0u16; 256];
+    let mut i = 0;
+    while i < 256 {
+        let mut c = i as u16;
+        let mut k = 0;
+        while k < 8 {
+            c = if c & 1 == 1 { (c >> 1) ^ 0x8408 } else { c >> 1 };
+            k += 1;
+        }
+        t[i] = c;
+        i += 1;
+    }
+    t
+};
+
+/// CRC-16/MCRF4XX (init 0xFFFF, no final XOR).
+pub fn crc(data: &[u8]) -> u16 {
+    data.iter().fold(0xFFFF, |c, &b| (c >> 8) ^ CRC_TABLE[usize::from((c ^ u16::from(b)) as u8)])
+}
+
+/// Append a SLIP-encoded frame.
+pub fn push_frame(out: &mut VecDeque<u8>, dest: u8, src: u8, mcf: u8, data: &[u8]) {
+    let mut body = Vec::with_capacity(data.len() + 5);
+    body.extend_from_slice(&[dest, src, mcf]);
+    body.extend_from_slice(data);
+    let c = crc(&body);
+    body.extend_from_slice(&c.to_le_bytes());
+    out.push_back(FEND);
+    for b in body {
+        match b {
+            FEND => out.extend([FESC, TFEND]),
+            FESC => out.extend([FESC, TFESC]),
+            _ => out.push_back(b),
+        }
+    }
+    out.push_back(FEND);
+}
+
+/// A request as the device received it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Request {
+    /// Source (the host) address.
+    pub src: u8,
+    /// MCF.
+    pub mcf: u8,
+    /// Data.
+    pub data: Vec<u8>,
+}
+
+/// What an NSP device does with a request for it: `Some((ack, data))` to reply.
+pub trait Responder {
+    /// The device's address.
+    fn address(&self) -> u8;
+    /// Handle one request.
+    fn respond(&mut self, req: &Request) -> Option<(bool, Vec<u8>)>;
+}
+
+/// A UART with one NSP device on the far end.
+#[derive(Debug)]
+pub struct NspUart<R> {
+    /// The device.
+    pub device: R,
+    rx: VecDeque<u8>,
+    frame: Vec<u8>,
+    escaped: bool,
+    in_frame: bool,
+    /// Frames with a bad CRC the device received (should stay 0).
+    pub bad_frames: u32,
+}
+
+impl<R: Responder> NspUart<R> {
+    /// A UART to `device`.
+    pub fn new(device: R) -> Self {
+        NspUart { device, rx: VecDeque::new(), frame: Vec::new(), escaped: false, in_frame: false, bad_frames: 0 }
+    }
+
+    fn take(&mut self, b: u8) {
+        match (b, self.escaped) {
+            (FEND, _) => {
+                if self.in_frame && !self.frame.is_empty() {
+                    let f = std::mem::take(&mut self.frame);
+                    self.handle(&f);
+                }
+                self.in_frame = true;
+                self.escaped = false;
+            }
+            (FESC, false) => self.escaped = true,
+            (TFEND, true) => {
+                self.frame.push(FEND);
+                self.escaped = false;
+            }
+            (TFESC, true) => {
+                self.frame.push(FESC);
+                self.escaped = false;
+            }
+            (_, true) => {
+                // Bad escape: drop the frame.
+                self.frame.clear();
+                self.in_frame = false;
+                self.escaped = false;
+            }
+            (_, false) => {
+                if self.in_frame {
+                    self.frame.push(b);
+                }
+            }
+        }
+    }
+
+    fn handle(&mut self, f: &[u8]) {
+        if f.len() < 5 || crc(f) != 0 {
+            self.bad_frames += 1;
+            return;
+        }
+        if f[0] != self.device.address() {
+            return;
+        }
+        let req = Request { src: f[1], mcf: f[2], data: f[3..f.len() - 2].to_vec() };
+        if req.mcf & MCF_POLL == 0 {
+            return;
+        }
+        if let Some((ack, data)) = self.device.respond(&req) {
+            let mcf = (req.mcf & 0x1F) | if ack { MCF_ACK } else { 0 };
+            push_frame(&mut self.rx, req.src, self.device.address(), mcf, &data);
+        }
+    }
+}
+
+impl<R> embedded_io::ErrorType for NspUart<R> {
+    type Error = Infallible;
+}
+
+impl<R: Responder> embedded_io::Write for NspUart<R> {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
+        for &b in buf {
+            self.take(b);
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> Result<(), Infallible> {
+        Ok(())
+    }
+}
+
+impl<R: Responder> embedded_io::Read for NspUart<R> {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
+        let n = buf.len().min(self.rx.len());
+        for (slot, b) in buf.iter_mut().zip(self.rx.drain(..n)) {
+            *slot = b;
+        }
+        Ok(n)
+    }
+}
+
+impl<R: Responder> embedded_io::ReadReady for NspUart<R> {
+    fn read_ready(&mut self) -> Result<bool, Infallible> {
+        Ok(!self.rx.is_empty())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crc_catalogue_values() {
+        assert_eq!(crc(b"123456789"), 0x6F91);
+        assert_eq!(crc(&[0x39, 0x11, 0x80]), 0x2BC2);
+    }
+}
