@@ -257,13 +257,14 @@ impl Mekf {
     ///   initial error is removed in one update instead of leaving ~1° behind),
     ///   `H_α = I`;
     /// - vector sensor `i`: predicted `ĥ = Mᵢ A(q̂) r`, measured `b` (sensor frame, unit),
-    ///   `ν₀ = 2 (b (b·ĥ) − ĥ)/(1 + b·ĥ)` — the tangent-plane residual at `b` of length
-    ///   `2 tan(angle/2)` — and `H_α = [b×] Mᵢ`. To first order in the attitude error
-    ///   and noise this is SPEC §3's `Mᵢ [A(q̂) r ×]`, but its null space is the measured
-    ///   line of sight rather than the predicted one: from a large initial error,
-    ///   successive updates relinearised about a moving `ĥ` would otherwise make the
-    ///   rotation about the sensor axis look observable and collapse P around a wrong
-    ///   attitude.
+    ///   `H_α = Mᵢ [A(q̂) r ×]` (SPEC §3) and `ν₀ = 2 (b − ĥ (ĥ·b))/(1 + ĥ·b)`: the
+    ///   tangent-plane residual at `ĥ`, of length `2 tan(angle/2)` — first-order equal to
+    ///   `b − ĥ`, without the second-order component along `ĥ` that `H` cannot explain,
+    ///   and the rotation the reset applies exactly. `R = (σ² + (½ tr P_αα)²) I`: the
+    ///   second term bounds the linearisation error `½|δα|²`, so from a large initial
+    ///   error the first updates do not collapse P around a wrong attitude (and, with it,
+    ///   make the rotation about the line of sight look observable); once the attitude
+    ///   is known to a degree it is below 0.1 % of a 0.24° sensor's variance.
     ///
     /// Then `innov = ν₀ − H δx`, `S = H P Hᵀ + R`, NIS `= innovᵀ S⁻¹ innov` against the
     /// gate, `K = P Hᵀ S⁻¹`, `δx ← δx + K innov`, `P ← (I − KH) P (I − KH)ᵀ + K R Kᵀ`.
@@ -276,13 +277,14 @@ impl Mekf {
         for m in set {
             self.prepare(&st, m)?;
         }
+
         let a_hat = st.q.attitude_matrix();
         let mut p = st.p;
         let mut dx = Vec6::zeros();
         let mut health = self.health;
         let mut report = UpdateReport::default();
         for m in set {
-            let prepared = self.prepare(&st, m)?;
+            let (prepared, age) = self.prepare(&st, m)?;
             // Innovation y − h(x̂) and the attitude block of H (H = [h_att 0]).
             let (innov0, h_att, r_var, sh) = match prepared {
                 Prepared::Star { q, extra_var } => (
@@ -301,18 +303,33 @@ impl Mekf {
                 } => {
                     let m_i = self.mounts[slot];
                     let ar = a_hat * r;
+                    // Second-order term of h(δα) = A(δα) ĥ, of size ½|δα|², whose
+                    // variance is bounded by (½ tr P_αα)²: large while the attitude is
+                    // poorly known, negligible once it is (0.1 % of a 0.24° sensor's
+                    // variance at 1° 1σ).
+                    let p_att = p.fixed_view::<3, 3>(layout::ATT, layout::ATT).trace();
+                    let linearisation_var = 0.25 * p_att * p_att;
                     (
                         tangent_residual(&b, &(m_i * ar)),
-                        cross_matrix(&b) * m_i,
-                        sigma * sigma + extra_var,
+                        m_i * cross_matrix(&ar),
+                        sigma * sigma + extra_var + linearisation_var,
                         &mut health.vector[slot],
                     )
                 }
             };
-            let innov = innov0 - h_att * dx.fixed_rows::<3>(layout::ATT);
+            // A measurement taken `age` seconds ago observes the attitude error of
+            // then, δα(t) ≈ δα(now) + δβ·age (δα̇ = −δβ − [ω×]δα), so its bias block is
+            // H_β = H_α·age; zero for a current measurement.
+            let h_bias = h_att * age;
+            let innov = innov0
+                - h_att * dx.fixed_rows::<3>(layout::ATT)
+                - h_bias * dx.fixed_rows::<3>(layout::BIAS);
             // P Hᵀ (6×3) and S = H P Hᵀ + R.
-            let pht: Mat6x3 = p.fixed_view::<6, 3>(0, layout::ATT) * h_att.transpose();
-            let innov_cov = h_att * pht.fixed_rows::<3>(layout::ATT) + Mat3::identity() * r_var;
+            let pht: Mat6x3 = p.fixed_view::<6, 3>(0, layout::ATT) * h_att.transpose()
+                + p.fixed_view::<6, 3>(0, layout::BIAS) * h_bias.transpose();
+            let innov_cov = h_att * pht.fixed_rows::<3>(layout::ATT)
+                + h_bias * pht.fixed_rows::<3>(layout::BIAS)
+                + Mat3::identity() * r_var;
             let innov_cov = (innov_cov + innov_cov.transpose()) * 0.5;
             let s_inv = spd_inverse3(&innov_cov).ok_or(FilterError::Numerical)?;
             let nis = (innov.transpose() * s_inv * innov)[(0, 0)];
@@ -330,10 +347,12 @@ impl Mekf {
             // P − KHP − … cancels below f32 resolution, while (I−KH) → 0 here still
             // leaves the correct K R Kᵀ.
             let mut ikh = Mat6::identity();
-            let kh = k * h_att;
+            let kh_att = k * h_att;
+            let kh_bias = k * h_bias;
             for i in 0..layout::N {
                 for j in 0..3 {
-                    ikh[(i, layout::ATT + j)] -= kh[(i, j)];
+                    ikh[(i, layout::ATT + j)] -= kh_att[(i, j)];
+                    ikh[(i, layout::BIAS + j)] -= kh_bias[(i, j)];
                 }
             }
             p = ikh * p * ikh.transpose() + k * k.transpose() * r_var;
@@ -416,8 +435,9 @@ impl Mekf {
         }
     }
 
-    /// Check a measurement and carry it forward to the filter epoch.
-    fn prepare(&self, st: &State, m: &Measurement) -> Result<Prepared, FilterError> {
+    /// Check a measurement and carry it forward to the filter epoch; also returns its
+    /// age (s, 0 when current).
+    fn prepare(&self, st: &State, m: &Measurement) -> Result<(Prepared, f32), FilterError> {
         let t = m.t_s();
         if !t.is_finite() {
             return Err(FilterError::NonFinite);
@@ -431,11 +451,15 @@ impl Mekf {
         }
         // Gyro-integrated rotation from the measurement epoch to now, and the angle
         // random walk accumulated over it (σv² · age per axis), added to R.
-        let (delta, extra_var) = if age > TIME_EPS {
+        let (delta, extra_var, age_s) = if age > TIME_EPS {
             let arw = self.cfg.gyro.arw_rad_sqrt_s;
-            (self.rotation_since(st, t)?, arw * arw * age as f32)
+            (
+                self.rotation_since(st, t)?,
+                arw * arw * age as f32,
+                age as f32,
+            )
         } else {
-            (Quat::IDENTITY, 0.0)
+            (Quat::IDENTITY, 0.0, 0.0)
         };
         match m {
             Measurement::Star(s) => {
@@ -444,10 +468,13 @@ impl Mekf {
                     return Err(FilterError::NonFinite);
                 }
                 let q = q.normalized().ok_or(FilterError::ZeroLength)?;
-                Ok(Prepared::Star {
-                    q: delta.mul(&q),
-                    extra_var,
-                })
+                Ok((
+                    Prepared::Star {
+                        q: delta.mul(&q),
+                        extra_var,
+                    },
+                    age_s,
+                ))
             }
             Measurement::Vector(v) => {
                 let (slot, cfg) = self.sensor(v.slot)?;
@@ -464,13 +491,16 @@ impl Mekf {
                 } else {
                     b
                 };
-                Ok(Prepared::Vector {
-                    slot,
-                    b,
-                    r,
-                    sigma,
-                    extra_var,
-                })
+                Ok((
+                    Prepared::Vector {
+                        slot,
+                        b,
+                        r,
+                        sigma,
+                        extra_var,
+                    },
+                    age_s,
+                ))
             }
         }
     }
@@ -514,7 +544,7 @@ fn tangent_residual(b: &Vec3, h: &Vec3) -> Vec3 {
     if c < -0.995 {
         return Vec3::repeat(f32::NAN);
     }
-    (b * c - h) * (2.0 / (1.0 + c))
+    (b - h * c) * (2.0 / (1.0 + c))
 }
 
 /// A 3-vector from an array, refusing NaN and ±Inf.

@@ -75,7 +75,7 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
     }
     let h = f.health();
     println!(
-        "star {use_star} vectors {use_vectors}: final error {:.4}°, 1σ(total) {:.4}°, star used/gated {}/{}, vector used/gated {}/{}",
+        "star {use_star} vectors {use_vectors}: final error {:.7}°, 1σ(total) {:.7}°, star used/gated {}/{}, vector used/gated {}/{}",
         last.0,
         last.1,
         h.star.used,

@@ -158,3 +158,59 @@ fn carried_vector_measurement_matches_current_geometry() {
         "error {err} rad after a carried noiseless update"
     );
 }
+
+#[test]
+fn late_solutions_teach_the_bias_too() {
+    // From an unknown 3 °/s-class bias, 0.3 s-late solutions must still converge: a late
+    // solution observes the attitude error of its epoch, δα(now) + δβ·age, so the bias
+    // error shows in it. (Modelled as H = [I 0] the 0.3 s × bias mismatch is gated out
+    // and the filter diverges.)
+    let tc = TruthConfig {
+        omega: slew,
+        ..truth::thesis_like(8)
+    };
+    let mut truth = Truth::new(tc.clone(), 8);
+    let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
+    f.init(q32(&truth.q()), [0.0; 3], 0.0).unwrap();
+    let mut pending: VecDeque<(usize, StarMeasurement)> = VecDeque::new();
+    let (mut inside, mut n) = (0, 0);
+    for k in 1..=12_000 {
+        let s = truth.step();
+        f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+        if k % 20 == 0 {
+            pending.push_back((
+                k + 6,
+                StarMeasurement {
+                    q_eci_to_body: q32(&s.star),
+                    t_s: s.t,
+                },
+            ));
+        }
+        while pending.front().is_some_and(|(due, _)| *due == k) {
+            let (_, m) = pending.pop_front().unwrap();
+            f.update(&[Measurement::Star(m)]).unwrap();
+        }
+        if s.t > 100.0 {
+            let e = f.estimate().unwrap();
+            let err = att_error(&s.q, &q64(e.q_eci_to_body));
+            for i in 0..3 {
+                inside += usize::from(err[i].abs() < 3.0 * e.sigma[i] as f64);
+                n += 1;
+            }
+        }
+    }
+    let h = f.health().star;
+    println!(
+        "late solutions, unknown bias: used {} gated {}, inside 3σ {:.4}",
+        h.used,
+        h.gated,
+        inside as f64 / n as f64
+    );
+    assert!(
+        h.gated < h.used / 100,
+        "gated {} of {}",
+        h.gated,
+        h.used + h.gated
+    );
+    assert!(inside as f64 / n as f64 > 0.97);
+}

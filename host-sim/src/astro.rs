@@ -31,7 +31,11 @@ pub struct BadTimestamp(pub String);
 
 impl std::fmt::Display for BadTimestamp {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "not a UTC timestamp of the form YYYY-MM-DDTHH:MM:SS[.s]Z: {:?}", self.0)
+        write!(
+            f,
+            "not a UTC timestamp of the form YYYY-MM-DDTHH:MM:SS[.s]Z: {:?}",
+            self.0
+        )
     }
 }
 
@@ -54,15 +58,26 @@ impl Epoch {
         let hh: u32 = h[0].parse().map_err(|_| bad())?;
         let mm: u32 = h[1].parse().map_err(|_| bad())?;
         let ss: f64 = h[2].parse().map_err(|_| bad())?;
-        if !(1..=12).contains(&mo) || !(1..=31).contains(&da) || hh > 23 || mm > 59 || !(0.0..61.0).contains(&ss) {
+        if !(1..=12).contains(&mo)
+            || !(1..=31).contains(&da)
+            || hh > 23
+            || mm > 59
+            || !(0.0..61.0).contains(&ss)
+        {
             return Err(bad());
         }
-        Ok(Epoch { jd0: julian_day(y, mo, da), sec: f64::from(hh * 3600 + mm * 60) + ss })
+        Ok(Epoch {
+            jd0: julian_day(y, mo, da),
+            sec: f64::from(hh * 3600 + mm * 60) + ss,
+        })
     }
 
     /// This instant plus `dt` seconds.
     pub fn plus(&self, dt: f64) -> Epoch {
-        Epoch { jd0: self.jd0, sec: self.sec + dt }
+        Epoch {
+            jd0: self.jd0,
+            sec: self.sec + dt,
+        }
     }
 
     /// Julian date (UTC).
@@ -89,7 +104,11 @@ pub fn julian_day(y: i32, m: u32, d: u32) -> f64 {
     let (y, m) = if m <= 2 { (y - 1, m + 12) } else { (y, m) };
     let a = (f64::from(y) / 100.0).floor();
     let b = 2.0 - a + (a / 4.0).floor();
-    (365.25 * (f64::from(y) + 4716.0)).floor() + (30.6001 * f64::from(m + 1)).floor() + f64::from(d) + b - 1524.5
+    (365.25 * (f64::from(y) + 4716.0)).floor()
+        + (30.6001 * f64::from(m + 1)).floor()
+        + f64::from(d)
+        + b
+        - 1524.5
 }
 
 /// Calendar date of a Julian date (Meeus ch. 7), day truncated.
@@ -120,13 +139,20 @@ pub fn precession(t: f64) -> M3 {
 pub fn gmst(e: &Epoch) -> f64 {
     let d = e.jd() - JD_J2000;
     let t = d / 36_525.0;
-    let deg = 280.460_618_37 + 360.985_647_366_29 * d + 0.000_387_933 * t * t - t * t * t / 38_710_000.0;
+    let deg =
+        280.460_618_37 + 360.985_647_366_29 * d + 0.000_387_933 * t * t - t * t * t / 38_710_000.0;
     deg.rem_euclid(360.0).to_radians()
 }
 
 /// ECI (J2000) → ECEF rotation.
 pub fn eci_to_ecef(e: &Epoch) -> M3 {
     r3(gmst(e)) * precession(e.centuries())
+}
+
+/// ECI → ECEF with a precession matrix computed once for the run: precession moves
+/// 50″ a year, 0.14″ a day, far below every sensor here.
+pub fn eci_to_ecef_with(p: &M3, e: &Epoch) -> M3 {
+    r3(gmst(e)) * p
 }
 
 /// Sun right ascension and declination of date (rad) and distance (AU), from the
@@ -145,9 +171,14 @@ pub fn sun_ra_dec_of_date(e: &Epoch) -> (f64, f64, f64) {
 
 /// Sun position in ECI (J2000), m.
 pub fn sun_eci(e: &Epoch) -> V3 {
+    sun_eci_with(&precession(e.centuries()), e)
+}
+
+/// [`sun_eci`] with a precomputed precession matrix (see [`eci_to_ecef_with`]).
+pub fn sun_eci_with(p: &M3, e: &Epoch) -> V3 {
     let (ra, dec, r) = sun_ra_dec_of_date(e);
     let v_date = V3::new(dec.cos() * ra.cos(), dec.cos() * ra.sin(), dec.sin()) * (r * AU_M);
-    precession(e.centuries()).transpose() * v_date
+    p.transpose() * v_date
 }
 
 /// Cylindrical Earth shadow: behind Earth relative to the Sun and within one Earth
@@ -166,10 +197,21 @@ mod tests {
         // Meeus, Astronomical Algorithms (2nd ed.), Example 25.a: 1992 October 13.0 TD,
         // apparent RA 13h13m31.4s = 198.38083°, Dec −7°47′06″ = −7.78507°, R 0.99766 AU.
         // The almanac formula's stated accuracy is 0.01°.
-        let e = Epoch { jd0: julian_day(1992, 10, 13), sec: 0.0 };
+        let e = Epoch {
+            jd0: julian_day(1992, 10, 13),
+            sec: 0.0,
+        };
         let (ra, dec, r) = sun_ra_dec_of_date(&e);
-        assert!((ra.to_degrees() - 198.38083).abs() < 0.01, "RA {}", ra.to_degrees());
-        assert!((dec.to_degrees() - -7.78507).abs() < 0.01, "Dec {}", dec.to_degrees());
+        assert!(
+            (ra.to_degrees() - 198.38083).abs() < 0.01,
+            "RA {}",
+            ra.to_degrees()
+        );
+        assert!(
+            (dec.to_degrees() - -7.78507).abs() < 0.01,
+            "Dec {}",
+            dec.to_degrees()
+        );
         assert!((r - 0.99766).abs() < 1e-4, "R {r}");
     }
 
@@ -179,7 +221,12 @@ mod tests {
         // the Sun's declination of date crosses zero and its RA is 0h.
         let e = Epoch::parse("2026-03-20T14:46:00Z").unwrap();
         let (ra, dec, _) = sun_ra_dec_of_date(&e);
-        let ra_deg = if ra > std::f64::consts::PI { ra - std::f64::consts::TAU } else { ra }.to_degrees();
+        let ra_deg = if ra > std::f64::consts::PI {
+            ra - std::f64::consts::TAU
+        } else {
+            ra
+        }
+        .to_degrees();
         // 0.01° formula accuracy plus up to half a minute of rounding in the published
         // equinox time (the Sun moves 0.0007° per minute).
         assert!(dec.to_degrees().abs() < 0.015, "Dec {}", dec.to_degrees());
@@ -204,7 +251,10 @@ mod tests {
     #[test]
     fn gmst_matches_meeus_example_12a() {
         // Meeus Example 12.a: 1987 April 10, 0h UT → GMST 13h10m46.3668s.
-        let e = Epoch { jd0: julian_day(1987, 4, 10), sec: 0.0 };
+        let e = Epoch {
+            jd0: julian_day(1987, 4, 10),
+            sec: 0.0,
+        };
         let want = (13.0 + 10.0 / 60.0 + 46.3668 / 3600.0) * 15.0;
         assert!((gmst(&e).to_degrees() - want).abs() < 1e-5);
     }

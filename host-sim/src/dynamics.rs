@@ -9,7 +9,11 @@ use crate::math::{M3, Q, V3, dcm};
 /// envelope, 100 × 226.3 × 366 mm (x × y × z): `I = m/12 (b² + c²)` per axis, kg·m².
 pub fn inertia_6u() -> M3 {
     let (m, x, y, z) = (12.0, 0.100, 0.2263, 0.366);
-    M3::from_diagonal(&V3::new(m / 12.0 * (y * y + z * z), m / 12.0 * (x * x + z * z), m / 12.0 * (x * x + y * y)))
+    M3::from_diagonal(&V3::new(
+        m / 12.0 * (y * y + z * z),
+        m / 12.0 * (x * x + z * z),
+        m / 12.0 * (x * x + y * y),
+    ))
 }
 
 /// Exponential atmosphere, Vallado, *Fundamentals of Astrodynamics and Applications*,
@@ -35,7 +39,11 @@ const DENSITY_TABLE: [(f64, f64, f64); 16] = [
 
 /// Atmospheric density at `h_km` (100–700 km table; extrapolated from the ends), kg/m³.
 pub fn density(h_km: f64) -> f64 {
-    let row = DENSITY_TABLE.iter().rev().find(|r| h_km >= r.0).unwrap_or(&DENSITY_TABLE[0]);
+    let row = DENSITY_TABLE
+        .iter()
+        .rev()
+        .find(|r| h_km >= r.0)
+        .unwrap_or(&DENSITY_TABLE[0]);
     row.1 * (-(h_km - row.0) / row.2).exp()
 }
 
@@ -141,7 +149,10 @@ fn deriv(s: &AttitudeState, inertia: &M3, inv: &M3, tau: &V3) -> (Q, V3) {
 /// mean body rate over the step (Simpson's rule on the stage rates), which is what an
 /// averaging gyro reports.
 pub fn step(s: &AttitudeState, inertia: &M3, inv: &M3, tau: &V3, dt: f64) -> (AttitudeState, V3) {
-    let add = |s: &AttitudeState, d: &(Q, V3), h: f64| AttitudeState { q: s.q + d.0 * h, w: s.w + d.1 * h };
+    let add = |s: &AttitudeState, d: &(Q, V3), h: f64| AttitudeState {
+        q: s.q + d.0 * h,
+        w: s.w + d.1 * h,
+    };
     let k1 = deriv(s, inertia, inv, tau);
     let s2 = add(s, &k1, 0.5 * dt);
     let k2 = deriv(&s2, inertia, inv, tau);
@@ -178,7 +189,10 @@ mod tests {
     fn free_tumble_conserves_energy_and_angular_momentum() {
         let i = inertia_6u();
         let inv = i.try_inverse().unwrap();
-        let mut s = AttitudeState { q: qid(), w: V3::new(0.05, 0.02, -0.03) };
+        let mut s = AttitudeState {
+            q: qid(),
+            w: V3::new(0.05, 0.02, -0.03),
+        };
         let h0 = dcm(&s.q).transpose() * (i * s.w);
         let e0 = 0.5 * s.w.dot(&(i * s.w));
         for _ in 0..20_000 {
@@ -186,7 +200,10 @@ mod tests {
         }
         let h = dcm(&s.q).transpose() * (i * s.w);
         let e = 0.5 * s.w.dot(&(i * s.w));
-        assert!((h - h0).norm() / h0.norm() < 1e-8, "inertial angular momentum drift");
+        assert!(
+            (h - h0).norm() / h0.norm() < 1e-8,
+            "inertial angular momentum drift"
+        );
         assert!((e - e0).abs() / e0 < 1e-8, "energy drift");
     }
 
@@ -204,16 +221,28 @@ mod tests {
     #[test]
     fn gravity_gradient_vanishes_on_principal_axes_and_matches_closed_form() {
         let i = inertia_6u();
-        let t = Torques { gravity_gradient: true, ..Torques::default() };
+        let t = Torques {
+            gravity_gradient: true,
+            ..Torques::default()
+        };
         let r = crate::orbit::RE + 500e3;
-        let env = |rv: V3| Environment { r: rv, v: V3::zeros(), sun: V3::x(), eclipse: false };
+        let env = |rv: V3| Environment {
+            r: rv,
+            v: V3::zeros(),
+            sun: V3::x(),
+            eclipse: false,
+        };
         // Nadir along a principal axis: no torque.
         assert!(torque(&t, &i, &qid(), &env(V3::new(r, 0.0, 0.0))).norm() < 1e-15);
         // Tilted 10° about body y from x: τ_y = 3μ/r³ (Iz − Ix) sin θ cos θ (sign from n × I n).
         let q = qexp(&V3::new(0.0, 10f64.to_radians(), 0.0));
         let tau = torque(&t, &i, &q, &env(V3::new(r, 0.0, 0.0)));
         let th = 10f64.to_radians();
-        let want = 3.0 * crate::orbit::MU / r.powi(3) * (i[(2, 2)] - i[(0, 0)]) * th.sin() * th.cos();
-        assert!((tau.y.abs() - want.abs()).abs() < 1e-12 * want.abs().max(1e-12), "{tau:?} vs {want}");
+        let want =
+            3.0 * crate::orbit::MU / r.powi(3) * (i[(2, 2)] - i[(0, 0)]) * th.sin() * th.cos();
+        assert!(
+            (tau.y.abs() - want.abs()).abs() < 1e-12 * want.abs().max(1e-12),
+            "{tau:?} vs {want}"
+        );
     }
 }

@@ -8,7 +8,7 @@ use world_magnetic_model::uom::si::f32::{Angle, Length};
 use world_magnetic_model::uom::si::length::meter;
 use world_magnetic_model::uom::si::magnetic_flux_density::tesla;
 
-use crate::astro::{Epoch, eci_to_ecef};
+use crate::astro::{Epoch, eci_to_ecef_with, precession};
 use crate::math::{M3, V3};
 
 /// Which model.
@@ -48,7 +48,10 @@ impl Dipole {
     pub fn new(b0_t: f64, tilt_deg: f64, pole_lon_deg: f64) -> Dipole {
         let (t, l) = (tilt_deg.to_radians(), pole_lon_deg.to_radians());
         let north_pole = V3::new(t.sin() * l.cos(), t.sin() * l.sin(), t.cos());
-        Dipole { b0_t, m_ecef: -north_pole }
+        Dipole {
+            b0_t,
+            m_ecef: -north_pole,
+        }
     }
 
     /// The SPEC §4 dipole: 11.7° tilt, pole at 72.7° W (IGRF-13 epoch-2020 pole).
@@ -60,7 +63,8 @@ impl Dipole {
     pub fn field_ecef(&self, r: &V3) -> V3 {
         let rn = r.norm();
         let u = r / rn;
-        (u * (3.0 * self.m_ecef.dot(&u)) - self.m_ecef) * (self.b0_t * (crate::orbit::RE / rn).powi(3))
+        (u * (3.0 * self.m_ecef.dot(&u)) - self.m_ecef)
+            * (self.b0_t * (crate::orbit::RE / rn).powi(3))
     }
 }
 
@@ -81,7 +85,11 @@ pub fn geodetic(r: &V3) -> (f64, f64, f64) {
         beta = ((1.0 - f) * lat.tan()).atan();
     }
     let n = a / (1.0 - e2 * lat.sin().powi(2)).sqrt();
-    let h = if lat.cos().abs() > 1e-9 { p / lat.cos() - n } else { r.z.abs() - b };
+    let h = if lat.cos().abs() > 1e-9 {
+        p / lat.cos() - n
+    } else {
+        r.z.abs() - b
+    };
     (lat, lon, h)
 }
 
@@ -89,7 +97,17 @@ pub fn geodetic(r: &V3) -> (f64, f64, f64) {
 pub fn ned_to_ecef(lat: f64, lon: f64) -> M3 {
     let (sl, cl) = lat.sin_cos();
     let (so, co) = lon.sin_cos();
-    M3::new(-sl * co, -so, -cl * co, -sl * so, co, -cl * so, cl, 0.0, -sl)
+    M3::new(
+        -sl * co,
+        -so,
+        -cl * co,
+        -sl * so,
+        co,
+        -cl * so,
+        cl,
+        0.0,
+        -sl,
+    )
 }
 
 /// Why a field could not be computed.
@@ -114,12 +132,32 @@ pub fn wmm_ned(lat: f64, lon: f64, h: f64, year: i32, day: u16) -> Result<V3, Fi
         date,
     )
     .map_err(|e| FieldError(format!("{e:?}")))?;
-    Ok(V3::new(f.x().get::<tesla>() as f64, f.y().get::<tesla>() as f64, f.z().get::<tesla>() as f64))
+    Ok(V3::new(
+        f.x().get::<tesla>() as f64,
+        f.y().get::<tesla>() as f64,
+        f.z().get::<tesla>() as f64,
+    ))
 }
 
 /// Field at an ECI position and time, T, in ECI.
-pub fn field_eci(model: FieldModel, dipole: &Dipole, r_eci: &V3, epoch: &Epoch) -> Result<V3, FieldError> {
-    let m = eci_to_ecef(epoch);
+pub fn field_eci(
+    model: FieldModel,
+    dipole: &Dipole,
+    r_eci: &V3,
+    epoch: &Epoch,
+) -> Result<V3, FieldError> {
+    field_eci_with(model, dipole, r_eci, epoch, &precession(epoch.centuries()))
+}
+
+/// [`field_eci`] with a precomputed precession matrix.
+pub fn field_eci_with(
+    model: FieldModel,
+    dipole: &Dipole,
+    r_eci: &V3,
+    epoch: &Epoch,
+    prec: &M3,
+) -> Result<V3, FieldError> {
+    let m = eci_to_ecef_with(prec, epoch);
     let r_ecef = m * r_eci;
     let b_ecef = match model {
         FieldModel::Dipole => dipole.field_ecef(&r_ecef),
@@ -139,7 +177,9 @@ mod tests {
     #[test]
     fn wmm_matches_official_test_values() {
         // NOAA WMM2025 test values (WMM2025 report): year, height km, lat, lon, X, Y, Z nT.
-        let rows: [(i32, u16, f64, f64, f64, f64, f64, f64); 6] = [
+        // (year, day of year, height km, lat, lon, X, Y, Z).
+        type Row = (i32, u16, f64, f64, f64, f64, f64, f64);
+        let rows: [Row; 6] = [
             (2025, 1, 0.0, 80.0, 0.0, 6521.6, 145.9, 54791.5),
             (2025, 1, 0.0, 0.0, 120.0, 39677.8, -109.6, -10580.2),
             (2025, 1, 0.0, -80.0, 240.0, 6117.5, 15751.9, -52022.5),
@@ -164,7 +204,10 @@ mod tests {
         let (mut lo, mut hi) = (f64::MAX, 0.0f64);
         for i in 0..=36 {
             for j in 0..36 {
-                let (th, ph) = ((i as f64 * 5.0).to_radians(), (j as f64 * 10.0).to_radians());
+                let (th, ph) = (
+                    (i as f64 * 5.0).to_radians(),
+                    (j as f64 * 10.0).to_radians(),
+                );
                 let p = V3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()) * r;
                 let b = d.field_ecef(&p).norm();
                 lo = lo.min(b);
@@ -181,12 +224,24 @@ mod tests {
         let a = 6_378_137.0f64;
         let f = 1.0 / 298.257_223_563;
         let e2 = f * (2.0 - f);
-        for (lat, lon, h) in [(0.0f64, 0.0f64, 500e3), (45.0, -120.0, 500e3), (-89.0, 10.0, 600e3), (80.0, 170.0, 0.0)] {
+        for (lat, lon, h) in [
+            (0.0f64, 0.0f64, 500e3),
+            (45.0, -120.0, 500e3),
+            (-89.0, 10.0, 600e3),
+            (80.0, 170.0, 0.0),
+        ] {
             let (la, lo) = (lat.to_radians(), lon.to_radians());
             let n = a / (1.0 - e2 * la.sin().powi(2)).sqrt();
-            let r = V3::new((n + h) * la.cos() * lo.cos(), (n + h) * la.cos() * lo.sin(), (n * (1.0 - e2) + h) * la.sin());
+            let r = V3::new(
+                (n + h) * la.cos() * lo.cos(),
+                (n + h) * la.cos() * lo.sin(),
+                (n * (1.0 - e2) + h) * la.sin(),
+            );
             let (la2, lo2, h2) = geodetic(&r);
-            assert!((la2 - la).abs() < 1e-9 && (lo2 - lo).abs() < 1e-9 && (h2 - h).abs() < 1e-3, "{lat} {lon} {h}");
+            assert!(
+                (la2 - la).abs() < 1e-9 && (lo2 - lo).abs() < 1e-9 && (h2 - h).abs() < 1e-3,
+                "{lat} {lon} {h}"
+            );
         }
     }
 }

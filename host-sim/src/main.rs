@@ -1,11 +1,157 @@
-//! Closed-loop simulator (truth models, wire-level sensor models, scenarios).
-//!
-//! Until the simulator lands, the filter's synthetic run is
-//! `cargo run --release -p ekf-core --example synthetic`.
+//! `host-sim`: run the closed-loop simulator. `host-sim --help` lists the commands.
 
-fn main() {
-    eprintln!(
-        "host-sim: the closed-loop simulator is not built yet; run\n  cargo run --release -p ekf-core --example synthetic"
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use host_sim::run::{RunOptions, Summary, run};
+use host_sim::scenario::{BUILT_IN, Scenario};
+
+/// Closed-loop attitude-determination simulator: truth models, sensors on the wire,
+/// the flight drivers and the flight MEKF.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Fly one scenario and write truth.csv, measurements.csv, estimate.csv and
+    /// summary.json into the output folder.
+    Run {
+        /// Built-in scenario: thesis-1 (star tracker), thesis-2 (+ sun sensors),
+        /// thesis-3 (sun sensors + magnetometer), thesis-4 (all).
+        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
+        scenario: String,
+        /// Scenario TOML file (any field of the built-in scenarios; see README).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Master seed of every random source.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Override the duration, s (default: one orbit, ≈ 5677 s).
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// List the built-in scenarios.
+    Scenarios,
+}
+
+fn load(scenario: &str, config: &Option<PathBuf>) -> Result<Scenario, String> {
+    match config {
+        Some(path) => {
+            let text =
+                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            Scenario::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
+        }
+        None => Scenario::built_in(scenario).ok_or_else(|| {
+            format!(
+                "unknown scenario {scenario:?}; built-in: {}",
+                BUILT_IN.join(", ")
+            )
+        }),
+    }
+}
+
+fn print_table(s: &Summary) {
+    let axes = ["x", "y", "z"];
+    println!(
+        "scenario {} (seed {}), {:.0} s, metrics over t ≥ {:.0} s",
+        s.scenario, s.seed, s.duration_s, s.metrics_from_s
     );
-    std::process::exit(2);
+    println!(
+        "{:<6} {:>12} {:>12} {:>12} {:>10} {:>12}",
+        "axis", "RMS [deg]", "thesis [deg]", "filter 1σ", "in 3σ", "bias [°/s]"
+    );
+    for i in 0..3 {
+        let thesis = s
+            .thesis_rms_deg
+            .map_or("—".to_string(), |t| format!("{:.4}", t[i]));
+        println!(
+            "{:<6} {:>12.4} {:>12} {:>12.4} {:>9.1}% {:>12.2e}",
+            axes[i],
+            s.rms_deg[i],
+            thesis,
+            s.sigma_rms_deg[i],
+            100.0 * s.in_3sigma[i],
+            s.bias_rms_deg_s[i]
+        );
+    }
+    println!(
+        "mean NEES {:.2} (6 expected), max error {:.4}°",
+        s.nees_mean, s.max_error_deg
+    );
+    println!(
+        "used/gated: star {}/{}, sun1 {}/{}, sun2 {}/{}, mag {}/{}",
+        s.used.star,
+        s.gated.star,
+        s.used.sun1,
+        s.gated.sun1,
+        s.used.sun2,
+        s.gated.sun2,
+        s.used.mag,
+        s.gated.mag
+    );
+    println!(
+        "wall {:.2} s, speed factor {:.0}× real time",
+        s.wall_s, s.speed_factor
+    );
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Scenarios => {
+            for name in BUILT_IN {
+                let s = Scenario::built_in(name).expect("built-in");
+                println!(
+                    "{name}: star tracker {}, sun sensors {}, magnetometer {}",
+                    s.star_tracker.enabled, s.sun_sensors.enabled, s.magnetometer.enabled
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Run {
+            scenario,
+            config,
+            seed,
+            out,
+            duration,
+        } => {
+            let mut sc = match load(&scenario, &config) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            if duration.is_some() {
+                sc.duration_s = duration;
+            }
+            eprintln!("host-sim: flying {} (seed {seed}) …", sc.name);
+            let result = match run(&sc, RunOptions { seed, log: true }) {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            let logs = result.logs.unwrap_or_default();
+            if let Err(e) = host_sim::output::write_run(&out, &result.summary, &logs) {
+                eprintln!("host-sim: writing {}: {e}", out.display());
+                return ExitCode::FAILURE;
+            }
+            print_table(&result.summary);
+            println!(
+                "wrote {}/{{truth,measurements,estimate}}.csv and summary.json",
+                out.display()
+            );
+            ExitCode::SUCCESS
+        }
+    }
 }

@@ -36,7 +36,8 @@ pub fn qid() -> Q {
 /// `A(q) = (q4² − |e|²) I + 2 e eᵀ − 2 q4 [e×]`.
 pub fn dcm(q: &Q) -> M3 {
     let e = V3::new(q[0], q[1], q[2]);
-    M3::identity() * (q[3] * q[3] - e.norm_squared()) + e * e.transpose() * 2.0 - skew(&e) * (2.0 * q[3])
+    M3::identity() * (q[3] * q[3] - e.norm_squared()) + e * e.transpose() * 2.0
+        - skew(&e) * (2.0 * q[3])
 }
 
 /// Quaternion of a rotation vector φ (rotation of the frame by |φ| about φ̂).
@@ -57,7 +58,12 @@ pub fn att_error(q_true: &Q, q_est: &Q) -> V3 {
 /// Quaternion of an attitude matrix in this convention (Shepperd).
 pub fn dcm_to_q(a: &M3) -> Q {
     let tr = a.trace();
-    let c = [1.0 + 2.0 * a[(0, 0)] - tr, 1.0 + 2.0 * a[(1, 1)] - tr, 1.0 + 2.0 * a[(2, 2)] - tr, 1.0 + tr];
+    let c = [
+        1.0 + 2.0 * a[(0, 0)] - tr,
+        1.0 + 2.0 * a[(1, 1)] - tr,
+        1.0 + 2.0 * a[(2, 2)] - tr,
+        1.0 + tr,
+    ];
     let i = (0..4).max_by(|&x, &y| c[x].total_cmp(&c[y])).unwrap_or(3);
     let s = c[i].max(0.0).sqrt();
     let d23 = a[(1, 2)] - a[(2, 1)];

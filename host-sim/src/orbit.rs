@@ -45,7 +45,10 @@ impl Elements {
         let v_pf = V3::new(-k * self.nu.sin(), k * (self.e + self.nu.cos()), 0.0);
         // Perifocal → ECI: R3(−Ω) R1(−i) R3(−ω).
         let m = r3(-self.raan) * r1(-self.i) * r3(-self.argp);
-        OrbitState { r: m * r_pf, v: m * v_pf }
+        OrbitState {
+            r: m * r_pf,
+            v: m * v_pf,
+        }
     }
 
     /// Orbit period, s.
@@ -58,7 +61,9 @@ impl Elements {
 /// circular orbit of semi-major axis `a`: `Ω̇ = −(3/2) n J2 (Re/a)² cos i`.
 pub fn sun_synchronous_inclination(a: f64, nodal_rate: f64) -> f64 {
     let n = (MU / a.powi(3)).sqrt();
-    (-nodal_rate / (1.5 * n * J2 * (RE / a).powi(2))).clamp(-1.0, 1.0).acos()
+    (-nodal_rate / (1.5 * n * J2 * (RE / a).powi(2)))
+        .clamp(-1.0, 1.0)
+        .acos()
 }
 
 /// Gravitational acceleration with J2, m/s².
@@ -67,7 +72,12 @@ pub fn acceleration(r: &V3) -> V3 {
     let rn = r2.sqrt();
     let z2 = r.z * r.z / r2;
     let k = -1.5 * J2 * MU * RE * RE / (r2 * r2 * rn);
-    -r * (MU / (r2 * rn)) + V3::new(r.x * (1.0 - 5.0 * z2), r.y * (1.0 - 5.0 * z2), r.z * (3.0 - 5.0 * z2)) * k
+    -r * (MU / (r2 * rn))
+        + V3::new(
+            r.x * (1.0 - 5.0 * z2),
+            r.y * (1.0 - 5.0 * z2),
+            r.z * (3.0 - 5.0 * z2),
+        ) * k
 }
 
 /// Specific energy including the J2 potential, J/kg (conserved by the dynamics).
@@ -96,14 +106,25 @@ mod tests {
 
     fn default_elements() -> Elements {
         let a = RE + 500e3;
-        Elements { a, e: 0.0, i: sun_synchronous_inclination(a, 1.991e-7), raan: 0.0, argp: 0.0, nu: 0.0 }
+        Elements {
+            a,
+            e: 0.0,
+            i: sun_synchronous_inclination(a, 1.991e-7),
+            raan: 0.0,
+            argp: 0.0,
+            nu: 0.0,
+        }
     }
 
     #[test]
     fn sso_inclination_and_period_match_spec() {
         let el = default_elements();
         // SPEC §4: i ≈ 97.40°, period ≈ 5677.0 s.
-        assert!((el.i.to_degrees() - 97.40).abs() < 0.01, "i = {}", el.i.to_degrees());
+        assert!(
+            (el.i.to_degrees() - 97.40).abs() < 0.01,
+            "i = {}",
+            el.i.to_degrees()
+        );
         assert!((el.period() - 5677.0).abs() < 0.5, "P = {}", el.period());
     }
 
@@ -129,6 +150,9 @@ mod tests {
         let h = s.r.cross(&s.v);
         let raan = h.x.atan2(-h.y);
         let rate = raan / (steps as f64 * dt);
-        assert!((rate - 1.991e-7).abs() < 0.02 * 1.991e-7, "nodal rate {rate}");
+        assert!(
+            (rate - 1.991e-7).abs() < 0.02 * 1.991e-7,
+            "nodal rate {rate}"
+        );
     }
 }

@@ -1,7 +1,9 @@
 //! A simulated ADIS16405 on SPI: a register file, the two-frame read protocol, byte
 //! writes, and burst reads of twelve output words (datasheet Rev. B facts).
 
+use std::cell::RefCell;
 use std::convert::Infallible;
+use std::rc::Rc;
 
 use embedded_hal::spi::{ErrorType, Operation, SpiDevice};
 
@@ -25,21 +27,23 @@ pub struct AdisInputs {
     pub temperature_c: f64,
 }
 
+/// The simulator's side of the device: a new sample, and whether it has been read.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AdisFeed {
+    /// The sample the next burst returns.
+    pub inputs: AdisInputs,
+    /// Not yet read (sets ND).
+    pub fresh: bool,
+}
+
 /// The device.
 #[derive(Debug)]
 pub struct AdisDevice {
     regs: [u16; 64],
     latched: usize,
-    inputs: AdisInputs,
-    fresh: bool,
+    feed: Rc<RefCell<AdisFeed>>,
     /// Register writes received, for tests.
     pub writes: u32,
-}
-
-impl Default for AdisDevice {
-    fn default() -> Self {
-        Self::new()
-    }
 }
 
 fn code(value: f64, lsb: f64, bits: u32) -> u16 {
@@ -51,8 +55,13 @@ fn code(value: f64, lsb: f64, bits: u32) -> u16 {
 impl AdisDevice {
     /// Power-on register values: PROD_ID 16405, SENS_AVG 0x0402 (±300 °/s, 4 taps),
     /// SMPL_PRD 0x0001, MSC_CTRL 0x0006.
-    pub fn new() -> Self {
-        let mut d = AdisDevice { regs: [0; 64], latched: 0, inputs: AdisInputs::default(), fresh: false, writes: 0 };
+    pub fn new(feed: Rc<RefCell<AdisFeed>>) -> Self {
+        let mut d = AdisDevice {
+            regs: [0; 64],
+            latched: 0,
+            feed,
+            writes: 0,
+        };
         d.reset();
         d
     }
@@ -66,12 +75,6 @@ impl AdisDevice {
         for a in [0x2C, 0x2E, 0x30] {
             self.regs[a / 2] = 0x0800;
         }
-    }
-
-    /// Present a new sample.
-    pub fn set_inputs(&mut self, inputs: AdisInputs) {
-        self.inputs = inputs;
-        self.fresh = true;
     }
 
     /// Gyro LSB in °/s from SENS_AVG bits 10:8.
@@ -93,9 +96,12 @@ impl AdisDevice {
     }
 
     fn burst_words(&mut self) -> [u16; 12] {
-        let nd = if self.fresh { 0x8000 } else { 0 };
-        self.fresh = false;
-        let i = &self.inputs;
+        let (nd, i) = {
+            let mut f = self.feed.borrow_mut();
+            let nd = if f.fresh { 0x8000 } else { 0 };
+            f.fresh = false;
+            (nd, f.inputs)
+        };
         let lsb = self.gyro_lsb_deg_s();
         let range = self.gyro_range_deg_s();
         let mut w = [0u16; 12];
@@ -109,7 +115,11 @@ impl AdisDevice {
         }
         w[10] = code(i.temperature_c - 25.0, 0.14, 12);
         w[11] = 0;
-        let ea = if self.regs[DIAG_STAT / 2] != 0 { 0x4000 } else { 0 };
+        let ea = if self.regs[DIAG_STAT / 2] != 0 {
+            0x4000
+        } else {
+            0
+        };
         w.map(|x| x | nd | ea)
     }
 
@@ -120,7 +130,11 @@ impl AdisDevice {
             return;
         }
         let v = &mut self.regs[reg];
-        *v = if addr % 2 == 0 { (*v & 0xFF00) | u16::from(byte) } else { (*v & 0x00FF) | (u16::from(byte) << 8) };
+        *v = if addr.is_multiple_of(2) {
+            (*v & 0xFF00) | u16::from(byte)
+        } else {
+            (*v & 0x00FF) | (u16::from(byte) << 8)
+        };
         if addr == GLOB_CMD && byte & 0x80 != 0 {
             self.reset();
         }
@@ -164,7 +178,11 @@ impl SpiDevice for AdisDevice {
                     if let Some(words) = burst {
                         for b in r.iter_mut() {
                             let wd = words.get(pos / 2).copied().unwrap_or(0);
-                            *b = if pos % 2 == 0 { (wd >> 8) as u8 } else { wd as u8 };
+                            *b = if pos.is_multiple_of(2) {
+                                (wd >> 8) as u8
+                            } else {
+                                wd as u8
+                            };
                             pos += 1;
                         }
                     } else {

@@ -22,7 +22,11 @@ const CRC_TABLE: [u16; 256] = {
         let mut c = i as u16;
         let mut k = 0;
         while k < 8 {
-            c = if c & 1 == 1 { (c >> 1) ^ 0x8408 } else { c >> 1 };
+            c = if c & 1 == 1 {
+                (c >> 1) ^ 0x8408
+            } else {
+                c >> 1
+            };
             k += 1;
         }
         t[i] = c;
@@ -33,18 +37,19 @@ const CRC_TABLE: [u16; 256] = {
 
 /// CRC-16/MCRF4XX (init 0xFFFF, no final XOR).
 pub fn crc(data: &[u8]) -> u16 {
-    data.iter().fold(0xFFFF, |c, &b| (c >> 8) ^ CRC_TABLE[usize::from((c ^ u16::from(b)) as u8)])
+    data.iter().fold(0xFFFF, |c, &b| {
+        (c >> 8) ^ CRC_TABLE[usize::from((c ^ u16::from(b)) as u8)]
+    })
 }
 
 /// Append a SLIP-encoded frame.
 pub fn push_frame(out: &mut VecDeque<u8>, dest: u8, src: u8, mcf: u8, data: &[u8]) {
-    let mut body = Vec::with_capacity(data.len() + 5);
-    body.extend_from_slice(&[dest, src, mcf]);
-    body.extend_from_slice(data);
-    let c = crc(&body);
-    body.extend_from_slice(&c.to_le_bytes());
+    let head = [dest, src, mcf];
+    let c = data.iter().fold(crc(&head), |c, &b| {
+        (c >> 8) ^ CRC_TABLE[usize::from((c ^ u16::from(b)) as u8)]
+    });
     out.push_back(FEND);
-    for b in body {
+    for &b in head.iter().chain(data).chain(&c.to_le_bytes()) {
         match b {
             FEND => out.extend([FESC, TFEND]),
             FESC => out.extend([FESC, TFESC]),
@@ -89,15 +94,24 @@ pub struct NspUart<R> {
 impl<R: Responder> NspUart<R> {
     /// A UART to `device`.
     pub fn new(device: R) -> Self {
-        NspUart { device, rx: VecDeque::new(), frame: Vec::new(), escaped: false, in_frame: false, bad_frames: 0 }
+        NspUart {
+            device,
+            rx: VecDeque::new(),
+            frame: Vec::new(),
+            escaped: false,
+            in_frame: false,
+            bad_frames: 0,
+        }
     }
 
     fn take(&mut self, b: u8) {
         match (b, self.escaped) {
             (FEND, _) => {
                 if self.in_frame && !self.frame.is_empty() {
-                    let f = std::mem::take(&mut self.frame);
+                    let mut f = std::mem::take(&mut self.frame);
                     self.handle(&f);
+                    f.clear();
+                    self.frame = f;
                 }
                 self.in_frame = true;
                 self.escaped = false;
@@ -133,7 +147,11 @@ impl<R: Responder> NspUart<R> {
         if f[0] != self.device.address() {
             return;
         }
-        let req = Request { src: f[1], mcf: f[2], data: f[3..f.len() - 2].to_vec() };
+        let req = Request {
+            src: f[1],
+            mcf: f[2],
+            data: f[3..f.len() - 2].to_vec(),
+        };
         if req.mcf & MCF_POLL == 0 {
             return;
         }

@@ -2,6 +2,9 @@
 //! APP-TELEMETRY channel 0 reads 0 when done, channel 6 returns the sun vector
 //! (3 × f32 LE) with fit and geometry quality (i8), channel 14 the temperature (f32).
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
 use super::nsp::{Request, Responder};
 
 const APP_TELEMETRY: u8 = 0x07;
@@ -26,14 +29,19 @@ pub struct Ss411Device {
     /// Field-of-view half angle, degrees.
     pub fov_deg: f64,
     /// The scene, set by the simulator each step.
-    pub scene: SunScene,
+    pub scene: Rc<RefCell<SunScene>>,
     measured: Option<SunScene>,
 }
 
 impl Ss411Device {
     /// A sensor at `address`.
-    pub fn new(address: u8, fov_deg: f64) -> Self {
-        Ss411Device { address, fov_deg, scene: SunScene::default(), measured: None }
+    pub fn new(address: u8, fov_deg: f64, scene: Rc<RefCell<SunScene>>) -> Self {
+        Ss411Device {
+            address,
+            fov_deg,
+            scene,
+            measured: None,
+        }
     }
 }
 
@@ -45,7 +53,7 @@ impl Responder for Ss411Device {
     fn respond(&mut self, req: &Request) -> Option<(bool, Vec<u8>)> {
         match (req.mcf & 0x1F, req.data.as_slice()) {
             (APP_COMMAND, [0x00, 0x4F]) => {
-                self.measured = Some(self.scene);
+                self.measured = Some(*self.scene.borrow());
                 Some((true, vec![]))
             }
             (APP_TELEMETRY, [0]) => Some((true, vec![0, 0])),
@@ -53,7 +61,11 @@ impl Responder for Ss411Device {
                 let m = self.measured.unwrap_or_default();
                 let visible = !m.eclipse && m.sun_s[2] >= self.fov_deg.to_radians().cos();
                 // No sun: a zero vector and the lowest qualities.
-                let (v, fit, geo) = if visible { (m.sun_s, 100i8, 100i8) } else { ([0.0; 3], -128, -128) };
+                let (v, fit, geo) = if visible {
+                    (m.sun_s, 100i8, 100i8)
+                } else {
+                    ([0.0; 3], -128, -128)
+                };
                 let mut d = vec![6u8];
                 for c in v {
                     d.extend((c as f32).to_le_bytes());
@@ -64,7 +76,7 @@ impl Responder for Ss411Device {
             }
             (APP_TELEMETRY, [14]) => {
                 let mut d = vec![14u8];
-                d.extend((self.scene.temperature_c as f32).to_le_bytes());
+                d.extend((self.scene.borrow().temperature_c as f32).to_le_bytes());
                 Some((true, d))
             }
             _ => Some((false, vec![])),

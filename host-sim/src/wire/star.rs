@@ -2,6 +2,9 @@
 //! code (u32), attitude (4 × f64, scalar first), rate (3 × f64, rad/s) and the image
 //! epoch (f64, s), little-endian.
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
 use super::nsp::{Request, Responder};
 
 const READ_RESULT: u8 = 0x0D;
@@ -27,14 +30,23 @@ pub struct StarDevice {
     /// Send the scalar part first (the configured wire order).
     pub scalar_first: bool,
     /// The solution, set by the simulator.
-    pub solution: Option<StarSolution>,
+    pub solution: Rc<RefCell<Option<StarSolution>>>,
     sequence: u32,
 }
 
 impl StarDevice {
     /// A tracker at `address`.
-    pub fn new(address: u8, scalar_first: bool) -> Self {
-        StarDevice { address, scalar_first, solution: None, sequence: 0 }
+    pub fn new(
+        address: u8,
+        scalar_first: bool,
+        solution: Rc<RefCell<Option<StarSolution>>>,
+    ) -> Self {
+        StarDevice {
+            address,
+            scalar_first,
+            solution,
+            sequence: 0,
+        }
     }
 }
 
@@ -48,10 +60,14 @@ impl Responder for StarDevice {
             return Some((false, vec![]));
         }
         self.sequence = self.sequence.wrapping_add(1);
-        let s = self.solution?;
+        let s = (*self.solution.borrow())?;
         // 0x40 consistent solution, 0x10 full processing, 0x0C image success.
         let code: u32 = if s.valid { 0x5C } else { 0x0C };
-        let q = if self.scalar_first { [s.q[3], s.q[0], s.q[1], s.q[2]] } else { s.q };
+        let q = if self.scalar_first {
+            [s.q[3], s.q[0], s.q[1], s.q[2]]
+        } else {
+            s.q
+        };
         let mut d = Vec::with_capacity(0x48);
         d.extend(self.sequence.to_le_bytes());
         d.extend(code.to_le_bytes());

@@ -1,0 +1,68 @@
+//! The files a run writes (SPEC §4): `truth.csv`, `measurements.csv`,
+//! `estimate.csv`, `summary.json`.
+
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use crate::run::{Logs, Summary};
+
+/// Write the four files into `dir` (created if missing).
+pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<()> {
+    fs::create_dir_all(dir)?;
+    let mut w = BufWriter::new(File::create(dir.join("truth.csv"))?);
+    writeln!(w, "t,q1,q2,q3,q4,wx,wy,wz,bx,by,bz,rx,ry,rz")?;
+    for r in &logs.truth {
+        writeln!(
+            w,
+            "{:.3},{:.10},{:.10},{:.10},{:.10},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.3},{:.3},{:.3}",
+            r.t,
+            r.q[0],
+            r.q[1],
+            r.q[2],
+            r.q[3],
+            r.w.x,
+            r.w.y,
+            r.w.z,
+            r.bias.x,
+            r.bias.y,
+            r.bias.z,
+            r.r.x,
+            r.r.y,
+            r.r.z
+        )?;
+    }
+    w.flush()?;
+    let mut w = BufWriter::new(File::create(dir.join("measurements.csv"))?);
+    writeln!(w, "t,sensor,m1,m2,m3,m4,r1,r2,r3")?;
+    for m in &logs.meas {
+        write!(
+            w,
+            "{:.3},{},{:.9e},{:.9e},{:.9e},",
+            m.t, m.sensor, m.m[0], m.m[1], m.m[2]
+        )?;
+        if m.n == 4 {
+            write!(w, "{:.9e}", m.m[3])?;
+        }
+        match m.r {
+            Some(r) => writeln!(w, ",{:.9e},{:.9e},{:.9e}", r[0], r[1], r[2])?,
+            None => writeln!(w, ",,,")?,
+        }
+    }
+    w.flush()?;
+    let mut w = BufWriter::new(File::create(dir.join("estimate.csv"))?);
+    writeln!(w, "t,q1,q2,q3,q4,bx,by,bz,s1,s2,s3,s4,s5,s6")?;
+    for e in &logs.est {
+        write!(w, "{:.3}", e.t)?;
+        for x in e.q {
+            write!(w, ",{x:.9}")?;
+        }
+        for x in e.bias.iter().chain(e.sigma.iter()) {
+            write!(w, ",{x:.6e}")?;
+        }
+        writeln!(w)?;
+    }
+    w.flush()?;
+    let json = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
+    fs::write(dir.join("summary.json"), json + "\n")
+}

@@ -1,0 +1,405 @@
+//! Scenarios: every parameter of a run, in datasheet units, loadable from TOML.
+//!
+//! The built-in `thesis-1` … `thesis-4` reproduce the thesis's Table 15 runs (SPEC §4).
+//! A TOML file may set any subset of the fields below; the rest keep these defaults.
+
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::Torques;
+use crate::field::FieldModel;
+
+/// Orbit from classical elements.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OrbitConfig {
+    /// Altitude of a circular orbit above the equatorial radius, km.
+    pub altitude_km: f64,
+    /// Eccentricity.
+    pub eccentricity: f64,
+    /// Inclination, degrees; absent: sun-synchronous for `nodal_rate_rad_s`.
+    pub inclination_deg: Option<f64>,
+    /// J2 nodal rate used for the sun-synchronous inclination, rad/s.
+    pub nodal_rate_rad_s: f64,
+    /// Right ascension of the ascending node, degrees.
+    pub raan_deg: f64,
+    /// Argument of perigee, degrees.
+    pub argp_deg: f64,
+    /// True anomaly at the epoch, degrees.
+    pub true_anomaly_deg: f64,
+}
+
+impl Default for OrbitConfig {
+    fn default() -> Self {
+        OrbitConfig {
+            altitude_km: 500.0,
+            eccentricity: 0.0,
+            inclination_deg: None,
+            nodal_rate_rad_s: 1.991e-7,
+            raan_deg: 0.0,
+            argp_deg: 0.0,
+            true_anomaly_deg: 0.0,
+        }
+    }
+}
+
+/// Initial attitude, rate and mass properties.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AttitudeConfig {
+    /// Initial 3-2-1 Euler angles (yaw, pitch, roll) ECI → body, degrees.
+    pub euler_321_deg: [f64; 3],
+    /// Initial body rate, rad/s; absent: `(0, −2π/P, 0)`.
+    pub rate_rad_s: Option<[f64; 3]>,
+    /// Principal moments of inertia, kg·m²; absent: the 6U box of [`crate::dynamics::inertia_6u`].
+    pub inertia_kg_m2: Option<[f64; 3]>,
+}
+
+impl Default for AttitudeConfig {
+    fn default() -> Self {
+        AttitudeConfig {
+            euler_321_deg: [0.0; 3],
+            rate_rad_s: None,
+            inertia_kg_m2: None,
+        }
+    }
+}
+
+/// Magnetic field models.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FieldConfig {
+    /// The field the spacecraft flies through.
+    pub truth: FieldModel,
+    /// The on-board model that gives the filter its reference vector.
+    pub flight: FieldModel,
+    /// Dipole equatorial surface field, T.
+    pub dipole_b0_t: f64,
+    /// Dipole tilt from the rotation axis, degrees.
+    pub dipole_tilt_deg: f64,
+    /// East longitude of the northern geomagnetic pole, degrees.
+    pub dipole_pole_lon_deg: f64,
+}
+
+impl Default for FieldConfig {
+    fn default() -> Self {
+        FieldConfig {
+            truth: FieldModel::Dipole,
+            flight: FieldModel::Dipole,
+            dipole_b0_t: 29.4e-6,
+            dipole_tilt_deg: 11.7,
+            dipole_pole_lon_deg: -72.7,
+        }
+    }
+}
+
+/// ADIS16405 gyro (SPEC §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GyroConfig {
+    /// Angle random walk N, °/√s.
+    pub arw_deg_sqrt_s: f64,
+    /// Rate random walk K, °/s/√s.
+    pub rrw_deg_s_sqrt_s: f64,
+    /// Initial bias drawn uniformly in ±this per axis, °/s.
+    pub initial_bias_deg_s: f64,
+    /// Scale-factor error drawn uniformly in ±this (fraction).
+    pub scale_factor: f64,
+    /// Misalignment drawn uniformly in ±this (fraction, off-diagonal).
+    pub misalignment: f64,
+    /// Range set in SENS_AVG, °/s: 75, 150 or 300.
+    pub range_deg_s: f64,
+}
+
+impl Default for GyroConfig {
+    fn default() -> Self {
+        GyroConfig {
+            arw_deg_sqrt_s: 0.028,
+            rrw_deg_s_sqrt_s: 0.00018,
+            initial_bias_deg_s: 3.0,
+            scale_factor: 0.01,
+            misalignment: 0.0006,
+            range_deg_s: 75.0,
+        }
+    }
+}
+
+/// ADIS16405 magnetometer (SPEC §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MagConfig {
+    /// Used by the filter.
+    pub enabled: bool,
+    /// Measurement rate, Hz.
+    pub rate_hz: f64,
+    /// Noise per axis, T rms (1.25 mgauss).
+    pub noise_t: f64,
+    /// Scale-factor error, ±fraction.
+    pub scale_factor: f64,
+    /// Misalignment, ±fraction.
+    pub misalignment: f64,
+    /// Initial bias, ±T per axis (4 mgauss).
+    pub bias_t: f64,
+    /// What the on-board calibration leaves of the scale and misalignment errors
+    /// (fraction of each drawn error); 0 is a perfect ground calibration.
+    pub calibration_residual: f64,
+}
+
+impl Default for MagConfig {
+    fn default() -> Self {
+        MagConfig {
+            enabled: true,
+            rate_hz: 20.0,
+            noise_t: 1.25e-7,
+            scale_factor: 0.02,
+            misalignment: 0.0028,
+            bias_t: 4e-7,
+            calibration_residual: 0.0,
+        }
+    }
+}
+
+/// Two SS-411 sun sensors (SPEC §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SunConfig {
+    /// Used by the filter.
+    pub enabled: bool,
+    /// Rate of each sensor, Hz.
+    pub rate_hz: f64,
+    /// Mounting of each sensor: `R_y(a)` body → sensor, degrees.
+    pub mount_rot_y_deg: [f64; 2],
+    /// Field-of-view half angle, degrees.
+    pub fov_deg: f64,
+    /// RMS of the spatial (fixed, smooth) error per detector axis, degrees.
+    pub spatial_rms_deg: f64,
+    /// White noise per axis, degrees rms.
+    pub white_deg: f64,
+    /// σ the filter is given per axis, degrees. Larger than the 0.1° error because the
+    /// spatial error is correlated over minutes: a filter told 0.1° white at 5 Hz would
+    /// average it down and believe itself to 0.005°. With ARW σv and rate f, the
+    /// steady-state attitude variance is ≈ σv·σ/√f, which equals (0.1°)² for σ ≈ 0.8°.
+    pub filter_sigma_deg: f64,
+}
+
+impl Default for SunConfig {
+    fn default() -> Self {
+        SunConfig {
+            enabled: true,
+            rate_hz: 5.0,
+            mount_rot_y_deg: [20.0, 160.0],
+            fov_deg: 70.0,
+            spatial_rms_deg: 0.1,
+            white_deg: 0.01,
+            filter_sigma_deg: 1.0,
+        }
+    }
+}
+
+/// Star tracker (SPEC §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StarConfig {
+    /// Used by the filter.
+    pub enabled: bool,
+    /// Solution rate, Hz.
+    pub rate_hz: f64,
+    /// Accuracy per axis, arcsec 3σ.
+    pub accuracy_arcsec_3sigma: f64,
+    /// Time from image to delivery, s.
+    pub latency_s: f64,
+    /// Wire order of the quaternion: scalar first.
+    pub scalar_first: bool,
+}
+
+impl Default for StarConfig {
+    fn default() -> Self {
+        StarConfig {
+            enabled: true,
+            rate_hz: 1.0,
+            accuracy_arcsec_3sigma: 70.0,
+            latency_s: 0.2,
+            scalar_first: true,
+        }
+    }
+}
+
+/// Filter settings that are not sensor figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterTuning {
+    /// χ²(3) gate on the NIS.
+    pub gate_nis: f64,
+    /// Initial attitude 1σ, degrees.
+    pub initial_attitude_deg: f64,
+    /// Oldest measurement applied, s.
+    pub max_latency_s: f64,
+}
+
+impl Default for FilterTuning {
+    fn default() -> Self {
+        FilterTuning {
+            gate_nis: 16.27,
+            initial_attitude_deg: 5.0,
+            max_latency_s: 1.0,
+        }
+    }
+}
+
+/// One run's complete description.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Name reported in the summary.
+    pub name: String,
+    /// Start, UTC, ISO 8601.
+    pub epoch_utc: String,
+    /// Length of the run, s; absent: one orbit.
+    pub duration_s: Option<f64>,
+    /// Step of the truth models, the gyro and the filter, s.
+    pub step_s: f64,
+    /// Metrics are taken from this time on, s.
+    pub metrics_from_s: f64,
+    /// Orbit.
+    pub orbit: OrbitConfig,
+    /// Attitude.
+    pub attitude: AttitudeConfig,
+    /// Disturbance torques.
+    pub torques: Torques,
+    /// Magnetic field.
+    pub field: FieldConfig,
+    /// Gyro.
+    pub gyro: GyroConfig,
+    /// Magnetometer.
+    pub magnetometer: MagConfig,
+    /// Sun sensors.
+    pub sun_sensors: SunConfig,
+    /// Star tracker.
+    pub star_tracker: StarConfig,
+    /// Filter.
+    pub filter: FilterTuning,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            name: "custom".into(),
+            epoch_utc: "2026-03-20T14:46:00Z".into(),
+            duration_s: None,
+            step_s: 0.05,
+            metrics_from_s: 1000.0,
+            orbit: OrbitConfig::default(),
+            attitude: AttitudeConfig::default(),
+            torques: Torques::default(),
+            field: FieldConfig::default(),
+            gyro: GyroConfig::default(),
+            magnetometer: MagConfig::default(),
+            sun_sensors: SunConfig::default(),
+            star_tracker: StarConfig::default(),
+            filter: FilterTuning::default(),
+        }
+    }
+}
+
+/// Thesis Table 15 per-axis RMS error (deg) of each scenario, t ≥ 1000 s.
+pub fn thesis_rms_deg(name: &str) -> Option<[f64; 3]> {
+    match name {
+        "thesis-1" => Some([0.0214, 0.0307, 0.0208]),
+        "thesis-2" => Some([0.0223, 0.0344, 0.0212]),
+        "thesis-3" => Some([0.561, 0.104, 0.497]),
+        "thesis-4" => Some([0.0483, 0.0873, 0.0481]),
+        _ => None,
+    }
+}
+
+/// Names of the built-in scenarios.
+pub const BUILT_IN: [&str; 4] = ["thesis-1", "thesis-2", "thesis-3", "thesis-4"];
+
+impl Scenario {
+    /// A built-in scenario by name. The thesis runs had no star-tracker latency, so
+    /// these set it to zero (the simulator's default is 0.2 s).
+    pub fn built_in(name: &str) -> Option<Scenario> {
+        let (star, sun, mag) = match name {
+            "thesis-1" => (true, false, false),
+            "thesis-2" => (true, true, false),
+            "thesis-3" => (false, true, true),
+            "thesis-4" => (true, true, true),
+            _ => return None,
+        };
+        let mut s = Scenario {
+            name: name.into(),
+            ..Scenario::default()
+        };
+        s.star_tracker.enabled = star;
+        s.star_tracker.latency_s = 0.0;
+        s.sun_sensors.enabled = sun;
+        s.magnetometer.enabled = mag;
+        Some(s)
+    }
+
+    /// Parse a TOML scenario; unknown keys are errors.
+    pub fn from_toml(text: &str) -> Result<Scenario, toml::de::Error> {
+        toml::from_str(text)
+    }
+
+    /// Check ranges; the message names the offending key.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |x: f64, k: &str| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{k} must be positive, got {x}"))
+            }
+        };
+        let nonneg = |x: f64, k: &str| {
+            if x.is_finite() && x >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{k} must be ≥ 0, got {x}"))
+            }
+        };
+        pos(self.step_s, "step_s")?;
+        if let Some(d) = self.duration_s {
+            pos(d, "duration_s")?;
+        }
+        nonneg(self.metrics_from_s, "metrics_from_s")?;
+        pos(self.orbit.altitude_km, "orbit.altitude_km")?;
+        if !(0.0..1.0).contains(&self.orbit.eccentricity) {
+            return Err(format!(
+                "orbit.eccentricity must be in [0, 1), got {}",
+                self.orbit.eccentricity
+            ));
+        }
+        pos(self.magnetometer.rate_hz, "magnetometer.rate_hz")?;
+        pos(self.magnetometer.noise_t, "magnetometer.noise_t")?;
+        pos(self.sun_sensors.rate_hz, "sun_sensors.rate_hz")?;
+        pos(
+            self.sun_sensors.filter_sigma_deg,
+            "sun_sensors.filter_sigma_deg",
+        )?;
+        pos(self.star_tracker.rate_hz, "star_tracker.rate_hz")?;
+        pos(
+            self.star_tracker.accuracy_arcsec_3sigma,
+            "star_tracker.accuracy_arcsec_3sigma",
+        )?;
+        nonneg(self.star_tracker.latency_s, "star_tracker.latency_s")?;
+        if self.star_tracker.latency_s > self.filter.max_latency_s {
+            return Err("star_tracker.latency_s exceeds filter.max_latency_s".into());
+        }
+        pos(self.gyro.arw_deg_sqrt_s, "gyro.arw_deg_sqrt_s")?;
+        nonneg(self.gyro.rrw_deg_s_sqrt_s, "gyro.rrw_deg_s_sqrt_s")?;
+        if ![75.0, 150.0, 300.0].contains(&self.gyro.range_deg_s) {
+            return Err(format!(
+                "gyro.range_deg_s must be 75, 150 or 300, got {}",
+                self.gyro.range_deg_s
+            ));
+        }
+        crate::astro::Epoch::parse(&self.epoch_utc).map_err(|e| format!("epoch_utc: {e}"))?;
+        if !(self.star_tracker.enabled || (self.sun_sensors.enabled && self.magnetometer.enabled)) {
+            return Err(
+                "the filter needs the star tracker, or sun sensors and magnetometer, to initialise"
+                    .into(),
+            );
+        }
+        Ok(())
+    }
+}

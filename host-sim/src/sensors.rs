@@ -1,0 +1,146 @@
+//! Truth-side sensor error models: drawn once per run from the scenario's figures.
+
+use rand::Rng;
+use rand::rngs::StdRng;
+use rand_distr::StandardNormal;
+
+use crate::math::{M3, V3, dcm, qexp};
+
+/// A standard-normal 3-vector.
+pub fn randn3(rng: &mut StdRng) -> V3 {
+    V3::new(
+        rng.sample(StandardNormal),
+        rng.sample(StandardNormal),
+        rng.sample(StandardNormal),
+    )
+}
+
+/// `I + E` with scale errors on the diagonal and misalignments off it, each uniform.
+pub fn scale_misalignment(rng: &mut StdRng, scale: f64, misalignment: f64) -> M3 {
+    let mut m = M3::identity();
+    for i in 0..3 {
+        for j in 0..3 {
+            let (lim, add) = if i == j {
+                (scale, 1.0)
+            } else {
+                (misalignment, 0.0)
+            };
+            m[(i, j)] = add
+                + if lim > 0.0 {
+                    rng.gen_range(-lim..=lim)
+                } else {
+                    0.0
+                };
+        }
+    }
+    m
+}
+
+/// Uniform vector in ±`lim` per axis.
+pub fn uniform3(rng: &mut StdRng, lim: f64) -> V3 {
+    if lim <= 0.0 {
+        return V3::zeros();
+    }
+    V3::new(
+        rng.gen_range(-lim..=lim),
+        rng.gen_range(-lim..=lim),
+        rng.gen_range(-lim..=lim),
+    )
+}
+
+/// A sun sensor's fixed spatial error: smooth functions of where the sun falls on the
+/// detector, `(u, v) = (x/z, y/z)` of the sensor-frame sun vector, as a sum of plane
+/// waves with random directions, wavelengths (0.3–1.5 detector units) and phases,
+/// scaled to the given RMS per axis.
+#[derive(Debug, Clone)]
+pub struct SpatialError {
+    waves: Vec<[f64; 5]>,
+}
+
+impl SpatialError {
+    /// Draw a map with `rms_rad` per axis.
+    pub fn draw(rng: &mut StdRng, rms_rad: f64) -> SpatialError {
+        let n = 6;
+        // Each sinusoid has RMS amplitude/√2; n of them with random phases add in power.
+        let amp = rms_rad * (2.0 / n as f64).sqrt();
+        let waves = (0..n)
+            .map(|_| {
+                let dir: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+                let k = std::f64::consts::TAU / rng.gen_range(0.3..1.5);
+                [
+                    k * dir.cos(),
+                    k * dir.sin(),
+                    rng.gen_range(0.0..std::f64::consts::TAU),
+                    rng.gen_range(0.0..std::f64::consts::TAU),
+                    amp,
+                ]
+            })
+            .collect();
+        SpatialError { waves }
+    }
+
+    /// Error rotation angles about the sensor x and y axes at detector point `(u, v)`, rad.
+    pub fn at(&self, u: f64, v: f64) -> (f64, f64) {
+        self.waves.iter().fold((0.0, 0.0), |(ex, ey), w| {
+            let arg = w[0] * u + w[1] * v;
+            (
+                ex + w[4] * (arg + w[2]).sin(),
+                ey + w[4] * (arg + w[3]).sin(),
+            )
+        })
+    }
+
+    /// The measured direction: the true sensor-frame sun vector turned by the map's
+    /// error at its detector point and by white noise `white` (rad, two axes).
+    pub fn apply(&self, s: &V3, white: (f64, f64)) -> V3 {
+        let (u, v) = if s.z > 1e-6 {
+            (s.x / s.z, s.y / s.z)
+        } else {
+            (0.0, 0.0)
+        };
+        let (ex, ey) = self.at(u, v);
+        (dcm(&qexp(&V3::new(ex + white.0, ey + white.1, 0.0))) * s).normalize()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn spatial_map_has_the_requested_rms_and_is_smooth() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let rms = 0.1f64.to_radians();
+        // Average over many maps and a grid of the ±70° field of view.
+        let (mut sum, mut n) = (0.0, 0usize);
+        let (mut step_diff, mut m) = (0.0, 0usize);
+        for _ in 0..50 {
+            let map = SpatialError::draw(&mut rng, rms);
+            for i in -20..=20 {
+                for j in -20..=20 {
+                    let (u, v) = (i as f64 * 0.1, j as f64 * 0.1);
+                    let (ex, ey) = map.at(u, v);
+                    sum += ex * ex + ey * ey;
+                    n += 2;
+                    // Smooth: a 0.01 step on the detector (≈ 0.5° near the boresight)
+                    // changes the error by a small fraction of its RMS, where an
+                    // uncorrelated error would change by √2 × RMS.
+                    step_diff += (map.at(u + 0.01, v).0 - ex).abs();
+                    m += 1;
+                }
+            }
+        }
+        assert!(
+            step_diff / (m as f64) < 0.2 * rms,
+            "mean change over 0.01: {}",
+            step_diff / m as f64 / rms
+        );
+        let got = (sum / n as f64).sqrt();
+        assert!(
+            (got / rms - 1.0).abs() < 0.1,
+            "rms {} deg",
+            got.to_degrees()
+        );
+    }
+}

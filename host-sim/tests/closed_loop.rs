@@ -1,0 +1,194 @@
+//! The closed loop on the thesis scenarios (SPEC §4, thesis Table 15), one orbit each.
+//!
+//! A single orbit's per-axis RMS scatters by about 2 % (1σ) from seed to seed, while the
+//! thesis's star-tracker figures sit within 2–5 % of the Riccati floor (0.0204°), so the
+//! comparisons with the thesis are made on the mean over `SEEDS` orbits; every single
+//! run must still keep ≥ 95 % of its errors inside the filter's 3σ.
+
+use host_sim::run::{RunOptions, Summary, run};
+use host_sim::scenario::{Scenario, thesis_rms_deg};
+
+const SEEDS: u64 = 16;
+
+/// Run `name` for seeds 1..=SEEDS on two threads.
+fn runs(name: &str) -> Vec<Summary> {
+    let sc = Scenario::built_in(name).unwrap();
+    let seeds: Vec<u64> = (1..=SEEDS).collect();
+    let mut out: Vec<Summary> = std::thread::scope(|s| {
+        let handles: Vec<_> = seeds
+            .chunks(seeds.len().div_ceil(2))
+            .map(|chunk| {
+                let sc = sc.clone();
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&seed| run(&sc, RunOptions { seed, log: false }).unwrap().summary)
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    out.sort_by_key(|s| s.seed);
+    out
+}
+
+fn mean_rms(r: &[Summary]) -> [f64; 3] {
+    let mut m = [0.0; 3];
+    for s in r {
+        for i in 0..3 {
+            m[i] += s.rms_deg[i] / r.len() as f64;
+        }
+    }
+    m
+}
+
+fn report(name: &str, r: &[Summary]) {
+    let m = mean_rms(r);
+    println!(
+        "{name}: mean RMS over {} orbits {:.4} / {:.4} / {:.4} deg (thesis {:?}); seed 1: {:.4} / {:.4} / {:.4}, 1σ {:.4} / {:.4} / {:.4}",
+        r.len(),
+        m[0],
+        m[1],
+        m[2],
+        thesis_rms_deg(name).unwrap(),
+        r[0].rms_deg[0],
+        r[0].rms_deg[1],
+        r[0].rms_deg[2],
+        r[0].sigma_rms_deg[0],
+        r[0].sigma_rms_deg[1],
+        r[0].sigma_rms_deg[2]
+    );
+}
+
+fn assert_inside_3sigma(name: &str, r: &[Summary]) {
+    for s in r {
+        for i in 0..3 {
+            assert!(
+                s.in_3sigma[i] >= 0.95,
+                "{name} seed {}: only {:.3} of axis {i} errors inside 3σ",
+                s.seed,
+                s.in_3sigma[i]
+            );
+        }
+        // Gating is for outliers: under 1 % of any sensor's measurements.
+        for (used, gated, sensor) in [
+            (s.used.star, s.gated.star, "star"),
+            (s.used.sun1, s.gated.sun1, "sun1"),
+            (s.used.sun2, s.gated.sun2, "sun2"),
+            (s.used.mag, s.gated.mag, "mag"),
+        ] {
+            assert!(
+                gated * 100 <= used + gated,
+                "{name} seed {}: {sensor} gated {gated} of {}",
+                s.seed,
+                used + gated
+            );
+        }
+    }
+}
+
+#[test]
+fn star_tracker_scenarios_meet_the_thesis_and_fusion_never_hurts() {
+    let t1 = runs("thesis-1");
+    let t2 = runs("thesis-2");
+    let t4 = runs("thesis-4");
+    for (name, r) in [("thesis-1", &t1), ("thesis-2", &t2), ("thesis-4", &t4)] {
+        report(name, r);
+        assert_inside_3sigma(name, r);
+        let m = mean_rms(r);
+        let thesis = thesis_rms_deg(name).unwrap();
+        for i in 0..3 {
+            assert!(
+                m[i] <= thesis[i],
+                "{name} axis {i}: mean RMS {:.5}° above the thesis's {:.4}°",
+                m[i],
+                thesis[i]
+            );
+        }
+        // The filter's own 1σ is the floor it should reach: mean RMS within 5 % of it.
+        for i in 0..3 {
+            let sig = r.iter().map(|s| s.sigma_rms_deg[i]).sum::<f64>() / r.len() as f64;
+            assert!(
+                (m[i] / sig - 1.0).abs() < 0.05,
+                "{name} axis {i}: RMS {:.5} vs own 1σ {sig:.5}",
+                m[i]
+            );
+        }
+    }
+    // Adding correctly weighted sensors never loses accuracy: thesis-4 is no worse than
+    // thesis-1 on any axis, seed by seed (same star-tracker noise, same truth).
+    for (a, b) in t1.iter().zip(&t4) {
+        for i in 0..3 {
+            assert!(
+                b.rms_deg[i] <= a.rms_deg[i],
+                "seed {} axis {i}: fused {:.5} > star-only {:.5}",
+                a.seed,
+                b.rms_deg[i],
+                a.rms_deg[i]
+            );
+        }
+    }
+}
+
+#[test]
+fn sun_and_magnetometer_scenario_is_consistent() {
+    // Through the ~2100 s eclipse only the magnetometer observes attitude, so one run's
+    // RMS is set by a few long excursions and swings with the seed; what the filter
+    // owes is consistency. Per axis, the RMS of the error normalised by the filter's
+    // own 1σ, pooled over the runs, must be within 1.2, and every run must keep 95 % of
+    // its errors inside 3σ.
+    let r = runs("thesis-3");
+    report("thesis-3", &r);
+    assert_inside_3sigma("thesis-3", &r);
+    for i in 0..3 {
+        let pooled = (r.iter().map(|s| s.nees_axis_mean[i]).sum::<f64>() / r.len() as f64).sqrt();
+        println!(
+            "thesis-3 axis {i}: RMS of error/σ over {} orbits {pooled:.3}",
+            r.len()
+        );
+        assert!(
+            pooled <= 1.2,
+            "thesis-3 axis {i}: normalised RMS {pooled:.3}"
+        );
+    }
+    let nees = r.iter().map(|s| s.nees_mean).sum::<f64>() / r.len() as f64;
+    println!("thesis-3 mean NEES {nees:.2} (6 expected)");
+    assert!((nees - 6.0).abs() < 1.0, "thesis-3 mean NEES {nees}");
+}
+
+#[test]
+fn late_star_solutions_cost_only_the_gyro_drift_over_the_latency() {
+    // thesis-1 with the simulator's default 0.2 s latency: the time-tagged solutions
+    // are carried forward, so the RMS grows as √(floor² + σv²·0.2 s) rather than by
+    // the 0.0127° the orbit-rate rotation would add in 0.2 s if applied as current.
+    let mut sc = Scenario::built_in("thesis-1").unwrap();
+    sc.star_tracker.latency_s = 0.2;
+    let s = run(
+        &sc,
+        RunOptions {
+            seed: 3,
+            log: false,
+        },
+    )
+    .unwrap()
+    .summary;
+    let floor = 0.0204f64.to_radians();
+    let arw = 0.028f64.to_radians();
+    let want = (floor * floor + arw * arw * 0.2).sqrt().to_degrees();
+    println!(
+        "thesis-1 with 0.2 s latency: RMS {:?}, expected ≈ {want:.4}",
+        s.rms_deg
+    );
+    for i in 0..3 {
+        assert!(
+            s.rms_deg[i] < 1.1 * want,
+            "axis {i}: {} vs {want}",
+            s.rms_deg[i]
+        );
+        assert!(s.in_3sigma[i] >= 0.95);
+    }
+}
