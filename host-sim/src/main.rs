@@ -40,6 +40,13 @@ enum Command {
     },
     /// List the built-in scenarios.
     Scenarios,
+    /// Print a built-in scenario as TOML: every parameter with its value, a starting
+    /// point for `run --config FILE`.
+    Template {
+        /// Built-in scenario to print.
+        #[arg(long, default_value = "thesis-4")]
+        scenario: String,
+    },
 }
 
 fn load(scenario: &str, config: &Option<PathBuf>) -> Result<Scenario, String> {
@@ -115,6 +122,22 @@ fn main() -> ExitCode {
                 );
             }
             ExitCode::SUCCESS
+        }
+        Command::Template { scenario } => {
+            match load(&scenario, &None).map(|s| toml::to_string_pretty(&s)) {
+                Ok(Ok(t)) => {
+                    print!("{t}");
+                    ExitCode::SUCCESS
+                }
+                Ok(Err(e)) => {
+                    eprintln!("host-sim: {e}");
+                    ExitCode::FAILURE
+                }
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    ExitCode::from(2)
+                }
+            }
         }
         Command::Run {
             scenario,

@@ -192,3 +192,36 @@ fn late_star_solutions_cost_only_the_gyro_drift_over_the_latency() {
         assert!(s.in_3sigma[i] >= 0.95);
     }
 }
+
+#[test]
+fn field_model_mismatch_is_caught_by_the_gate() {
+    // Truth field WMM2025, on-board reference a tilted dipole: the references are off
+    // by degrees, far beyond the magnetometer's 0.2° noise. The innovation gate must
+    // refuse them and the star tracker keep the attitude.
+    let mut sc = Scenario::built_in("thesis-4").unwrap();
+    sc.field.truth = host_sim::field::FieldModel::Wmm;
+    sc.field.flight = host_sim::field::FieldModel::Dipole;
+    sc.duration_s = Some(1500.0);
+    let s = run(
+        &sc,
+        RunOptions {
+            seed: 2,
+            log: false,
+        },
+    )
+    .unwrap()
+    .summary;
+    println!(
+        "WMM truth, dipole reference: mag used {} gated {}, RMS {:?}",
+        s.used.mag, s.gated.mag, s.rms_deg
+    );
+    assert!(
+        s.gated.mag > 99 * s.used.mag,
+        "mag used {} gated {}",
+        s.used.mag,
+        s.gated.mag
+    );
+    for i in 0..3 {
+        assert!(s.rms_deg[i] < 0.03 && s.in_3sigma[i] > 0.95);
+    }
+}
