@@ -37,6 +37,38 @@ enum Command {
         /// Override the duration, s (default: one orbit, ≈ 5677 s).
         #[arg(long)]
         duration: Option<f64>,
+        /// Also draw attitude_error.png, bias_error.png, covariance.png, residuals.png.
+        #[arg(long)]
+        plots: bool,
+    },
+    /// Fly a scenario over many seeds on all cores and test the filter's consistency;
+    /// writes montecarlo.csv (one row per run), montecarlo.json (aggregates and tests)
+    /// and mc_errors.png, mc_nees.png.
+    Montecarlo {
+        /// Built-in scenario (see `run`).
+        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
+        scenario: String,
+        /// Scenario TOML file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Number of runs.
+        #[arg(long, default_value_t = 100)]
+        runs: usize,
+        /// Master seed; each run's seed is derived from it and the run index.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long, default_value = "out-mc")]
+        out: PathBuf,
+        /// Override the duration, s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Initial attitude error bound, deg (each run draws one; default: the scenario's).
+        #[arg(long)]
+        init_error_deg: Option<f64>,
+        /// Skip the plots.
+        #[arg(long)]
+        no_plots: bool,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -110,6 +142,40 @@ fn print_table(s: &Summary) {
     );
 }
 
+fn print_aggregate(a: &host_sim::montecarlo::Aggregate, name: &str) {
+    let thesis = host_sim::scenario::thesis_rms_deg(name);
+    println!(
+        "{} runs of {} (master seed {}), {:.1} runs/min",
+        a.runs, a.scenario, a.master_seed, a.runs_per_minute
+    );
+    println!(
+        "{:<6} {:>12} {:>12} {:>12} {:>12} {:>10}",
+        "axis", "mean RMS", "95th pct", "thesis", "mean 1σ", "in 3σ"
+    );
+    for i in 0..3 {
+        let th = thesis.map_or("—".to_string(), |t| format!("{:.4}", t[i]));
+        println!(
+            "{:<6} {:>12.4} {:>12.4} {:>12} {:>12.4} {:>9.2}%",
+            ["x", "y", "z"][i],
+            a.rms_mean_deg[i],
+            a.rms_p95_deg[i],
+            th,
+            a.sigma_mean_deg[i],
+            100.0 * a.in_3sigma[i]
+        );
+    }
+    for t in &a.tests {
+        println!(
+            "[{}] {}: {:.4} (accept {:.4} – {:.4})",
+            if t.pass { "pass" } else { "FAIL" },
+            t.name,
+            t.value,
+            t.band[0],
+            t.band[1]
+        );
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -139,12 +205,63 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Montecarlo {
+            scenario,
+            config,
+            runs,
+            seed,
+            out,
+            duration,
+            init_error_deg,
+            no_plots,
+        } => {
+            let mut sc = match load(&scenario, &config) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            if duration.is_some() {
+                sc.duration_s = duration;
+            }
+            if let Some(e) = init_error_deg {
+                sc.filter.initial_error_deg = e;
+            }
+            let mc = match host_sim::montecarlo::monte_carlo(&sc, runs, seed, 20, true) {
+                Ok(m) => m,
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            if let Err(e) = host_sim::montecarlo::write(&out, &mc) {
+                eprintln!("host-sim: writing {}: {e}", out.display());
+                return ExitCode::FAILURE;
+            }
+            if !no_plots && let Err(e) = host_sim::plots::plot_mc(&out, &mc) {
+                eprintln!("host-sim: plots: {e}");
+                return ExitCode::FAILURE;
+            }
+            print_aggregate(&mc.aggregate, sc.name.as_str());
+            println!(
+                "wrote {}/montecarlo.csv, montecarlo.json{}",
+                out.display(),
+                if no_plots {
+                    ""
+                } else {
+                    ", mc_errors.png, mc_nees.png"
+                }
+            );
+            ExitCode::SUCCESS
+        }
         Command::Run {
             scenario,
             config,
             seed,
             out,
             duration,
+            plots,
         } => {
             let mut sc = match load(&scenario, &config) {
                 Ok(s) => s,
@@ -157,7 +274,14 @@ fn main() -> ExitCode {
                 sc.duration_s = duration;
             }
             eprintln!("host-sim: flying {} (seed {seed}) …", sc.name);
-            let result = match run(&sc, RunOptions { seed, log: true }) {
+            let result = match run(
+                &sc,
+                RunOptions {
+                    seed,
+                    log: true,
+                    series_every: 0,
+                },
+            ) {
                 Ok(r) => r,
                 Err(e) => {
                     eprintln!("host-sim: {e}");
@@ -169,10 +293,19 @@ fn main() -> ExitCode {
                 eprintln!("host-sim: writing {}: {e}", out.display());
                 return ExitCode::FAILURE;
             }
+            if plots && let Err(e) = host_sim::plots::plot_run(&out, &sc.name, &logs) {
+                eprintln!("host-sim: plots: {e}");
+                return ExitCode::FAILURE;
+            }
             print_table(&result.summary);
             println!(
-                "wrote {}/{{truth,measurements,estimate}}.csv and summary.json",
-                out.display()
+                "wrote {}/{{truth,measurements,estimate}}.csv and summary.json{}",
+                out.display(),
+                if plots {
+                    ", attitude_error.png, bias_error.png, covariance.png, residuals.png"
+                } else {
+                    ""
+                }
             );
             ExitCode::SUCCESS
         }

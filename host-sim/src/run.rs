@@ -193,8 +193,11 @@ pub struct Logs {
     pub meas: Vec<MeasRow>,
     /// Estimates.
     pub est: Vec<EstRow>,
-    /// Attitude error per step (t, body-axis error rad, 1σ rad) for plots.
-    pub errors: Vec<(f64, [f64; 3], [f64; 3])>,
+    /// Every step after initialisation, for plots.
+    pub samples: Vec<Sample>,
+    /// Residual angle of each measurement against the estimate before its update:
+    /// (t, sensor, deg).
+    pub residuals: Vec<(f64, &'static str, f64)>,
 }
 
 /// Options of one run beyond the scenario.
@@ -204,7 +207,31 @@ pub struct RunOptions {
     pub seed: u64,
     /// Keep per-step logs.
     pub log: bool,
+    /// Sample a [`Series`] every this many steps (0: none).
+    pub series_every: usize,
 }
+
+/// One sample of a run's error history (for Monte Carlo statistics and plots).
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Time, s.
+    pub t: f64,
+    /// Attitude error per body axis, rad.
+    pub err: [f64; 3],
+    /// Filter 1σ per attitude axis, rad.
+    pub sigma: [f64; 3],
+    /// Attitude NEES `δθᵀ P_αα⁻¹ δθ` (3 dof).
+    pub nees_att: f64,
+    /// Bias error, rad/s.
+    pub bias_err: [f64; 3],
+    /// Filter 1σ per bias axis, rad/s.
+    pub bias_sigma: [f64; 3],
+    /// Trace of P.
+    pub trace_p: f64,
+}
+
+/// A run's samples every `series_every` steps after initialisation.
+pub type Series = Vec<Sample>;
 
 /// A run's result.
 #[derive(Debug, Clone)]
@@ -213,6 +240,8 @@ pub struct RunResult {
     pub summary: Summary,
     /// The logs, if asked for.
     pub logs: Option<Logs>,
+    /// The sampled series, if asked for.
+    pub series: Series,
 }
 
 fn rng_for(seed: u64, tag: u64) -> StdRng {
@@ -330,6 +359,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     let mut rng_sun = rng_for(seed, 3);
     let mut rng_star = rng_for(seed, 4);
     let mut rng_draw = rng_for(seed, 5);
+    let mut rng_init = rng_for(seed, 6);
     let deg = std::f64::consts::PI / 180.0;
     let mut gyro_bias = uniform3(&mut rng_draw, sc.gyro.initial_bias_deg_s * deg);
     let gyro_sf = scale_misalignment(&mut rng_draw, sc.gyro.scale_factor, sc.gyro.misalignment);
@@ -415,6 +445,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     let history_len = (latency / dt).ceil() as usize + 3;
 
     let mut logs = opts.log.then(Logs::default);
+    let mut series: Series = Vec::new();
     let mut acc = Accumulator::default();
     let mut initialised_at = f64::NAN;
     let mut w_mean = att.w;
@@ -608,7 +639,30 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
                     initialised_at = t;
                 }
             }
+            // Optionally start further off than the first fix: a random rotation of up to
+            // `filter.initial_error_deg` about a uniformly random axis.
+            if filter.is_initialised() && sc.filter.initial_error_deg > 0.0 {
+                let axis = randn3(&mut rng_init).normalize();
+                let angle =
+                    rand::Rng::gen_range(&mut rng_init, 0.0..=sc.filter.initial_error_deg) * deg;
+                if let Some(e) = filter.estimate() {
+                    let q = qmul(
+                        &qexp(&(axis * angle)),
+                        &Q::from(e.q_eci_to_body.map(f64::from)),
+                    );
+                    filter
+                        .init(
+                            [q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32],
+                            [0.0; 3],
+                            t,
+                        )
+                        .map_err(|e| SimError::Filter(format!("init: {e:?}")))?;
+                }
+            }
         } else {
+            if let (Some(l), Some(e)) = (logs.as_mut(), filter.estimate()) {
+                residuals(l, t, &e.q_eci_to_body, &vectors, star.as_ref(), &sun_mounts);
+            }
             filter
                 .propagate(sample.gyro_rad_s, dt as f32)
                 .map_err(|e| SimError::Filter(format!("propagate at {t} s: {e:?}")))?;
@@ -635,23 +689,38 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         if let Some(e) = filter.estimate() {
             let err = att_error(&att.q, &Q::from(e.q_eci_to_body.map(f64::from)));
             let sig = [e.sigma[0], e.sigma[1], e.sigma[2]].map(f64::from);
-            if let Some(l) = logs.as_mut() {
-                l.est.push(EstRow {
+            let p = filter.covariance().unwrap_or([[0.0; 6]; 6]);
+            let bias_err = bias_eff - V3::from(e.gyro_bias_rad_s.map(f64::from));
+            let in_series = opts.series_every > 0 && k % opts.series_every == 0;
+            if logs.is_some() || in_series {
+                let pa = M3::from_fn(|i, j| f64::from(p[i][j]));
+                let nees_att = pa
+                    .try_inverse()
+                    .map_or(f64::NAN, |inv| (err.transpose() * inv * err)[(0, 0)]);
+                let snap = Sample {
                     t,
-                    q: e.q_eci_to_body,
-                    bias: e.gyro_bias_rad_s,
-                    sigma: e.sigma,
-                });
-                l.errors.push((t, err.into(), sig));
+                    err: err.into(),
+                    sigma: sig,
+                    nees_att,
+                    bias_err: bias_err.into(),
+                    bias_sigma: [e.sigma[3], e.sigma[4], e.sigma[5]].map(f64::from),
+                    trace_p: (0..6).map(|i| f64::from(p[i][i])).sum(),
+                };
+                if in_series {
+                    series.push(snap);
+                }
+                if let Some(l) = logs.as_mut() {
+                    l.samples.push(snap);
+                    l.est.push(EstRow {
+                        t,
+                        q: e.q_eci_to_body,
+                        bias: e.gyro_bias_rad_s,
+                        sigma: e.sigma,
+                    });
+                }
             }
             if t >= sc.metrics_from_s - 1e-9 {
-                let p = filter.covariance().unwrap_or([[0.0; 6]; 6]);
-                acc.add(
-                    &err,
-                    &(bias_eff - V3::from(e.gyro_bias_rad_s.map(f64::from))),
-                    &sig,
-                    &p,
-                );
+                acc.add(&err, &bias_err, &sig, &p);
             }
         }
     }
@@ -718,7 +787,44 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         wall_s: wall,
         speed_factor: n_steps as f64 * dt / wall,
     };
-    Ok(RunResult { summary, logs })
+    Ok(RunResult {
+        summary,
+        logs,
+        series,
+    })
+}
+
+/// Log the angle between each measurement and its prediction from the estimate `q`
+/// before the update, degrees.
+fn residuals(
+    l: &mut Logs,
+    t: f64,
+    q: &[f32; 4],
+    vectors: &[VectorMeasurement],
+    star: Option<&StarMeasurement>,
+    mounts: &[M3; 2],
+) {
+    let qe = Q::from(q.map(f64::from));
+    let a = dcm(&qe);
+    for v in vectors {
+        let b = V3::from(v.dir_sensor.map(f64::from)).normalize();
+        let r = V3::from(v.ref_eci.map(f64::from)).normalize();
+        let (m, name) = match v.slot {
+            0 => (mounts[0], "sun1"),
+            1 => (mounts[1], "sun2"),
+            _ => (M3::identity(), "mag"),
+        };
+        l.residuals.push((
+            t,
+            name,
+            b.dot(&(m * a * r)).clamp(-1.0, 1.0).acos().to_degrees(),
+        ));
+    }
+    if let Some(s) = star {
+        let qm = Q::from(s.q_eci_to_body.map(f64::from));
+        l.residuals
+            .push((t, "star", att_error(&qm, &qe).norm().to_degrees()));
+    }
 }
 
 /// The true attitude at `t` from the recent history (slerp between steps).

@@ -233,6 +233,9 @@ pub struct FilterTuning {
     pub initial_attitude_deg: f64,
     /// Oldest measurement applied, s.
     pub max_latency_s: f64,
+    /// Start the filter up to this far (degrees, random axis and angle) from its first
+    /// fix; keep below `initial_attitude_deg` so P₀ covers it.
+    pub initial_error_deg: f64,
 }
 
 impl Default for FilterTuning {
@@ -241,6 +244,7 @@ impl Default for FilterTuning {
             gate_nis: 16.27,
             initial_attitude_deg: 5.0,
             max_latency_s: 1.0,
+            initial_error_deg: 0.0,
         }
     }
 }

@@ -22,7 +22,18 @@ fn runs(name: &str) -> Vec<Summary> {
                 s.spawn(move || {
                     chunk
                         .iter()
-                        .map(|&seed| run(&sc, RunOptions { seed, log: false }).unwrap().summary)
+                        .map(|&seed| {
+                            run(
+                                &sc,
+                                RunOptions {
+                                    seed,
+                                    log: false,
+                                    series_every: 0,
+                                },
+                            )
+                            .unwrap()
+                            .summary
+                        })
                         .collect::<Vec<_>>()
                 })
             })
@@ -172,6 +183,7 @@ fn late_star_solutions_cost_only_the_gyro_drift_over_the_latency() {
         RunOptions {
             seed: 3,
             log: false,
+            series_every: 0,
         },
     )
     .unwrap()
@@ -207,6 +219,7 @@ fn field_model_mismatch_is_caught_by_the_gate() {
         RunOptions {
             seed: 2,
             log: false,
+            series_every: 0,
         },
     )
     .unwrap()
@@ -224,4 +237,50 @@ fn field_model_mismatch_is_caught_by_the_gate() {
     for i in 0..3 {
         assert!(s.rms_deg[i] < 0.03 && s.in_3sigma[i] > 0.95);
     }
+}
+
+#[test]
+fn short_monte_carlo_passes_its_consistency_tests() {
+    // 20 runs of a 1500 s thesis-4 (metrics from 500 s), every random source varied and
+    // the filter started up to 2° off its first fix: the run-averaged attitude NEES stays
+    // in its χ² band and the filter's 3σ holds ≥ 97 % of the errors.
+    let mut sc = Scenario::built_in("thesis-4").unwrap();
+    sc.duration_s = Some(1500.0);
+    sc.metrics_from_s = 500.0;
+    sc.filter.initial_error_deg = 2.0;
+    let mc = host_sim::montecarlo::monte_carlo(&sc, 20, 42, 20, false).unwrap();
+    let a = &mc.aggregate;
+    for t in &a.tests {
+        println!(
+            "[{}] {}: {:.4} in [{:.4}, {:.4}]",
+            if t.pass { "pass" } else { "FAIL" },
+            t.name,
+            t.value,
+            t.band[0],
+            t.band[1]
+        );
+    }
+    let (lo, hi) = mc.nees_band;
+    assert!(
+        a.nees_att_mean > lo && a.nees_att_mean < hi,
+        "mean NEES {} outside [{lo}, {hi}]",
+        a.nees_att_mean
+    );
+    assert!(
+        a.nees_time_fraction_inside >= 0.9,
+        "NEES inside its band at {:.3} of times",
+        a.nees_time_fraction_inside
+    );
+    for i in 0..3 {
+        assert!(
+            a.in_3sigma[i] >= 0.97,
+            "axis {i}: {:.4} inside 3σ",
+            a.in_3sigma[i]
+        );
+    }
+    // Deterministic for a master seed; different for another.
+    let again = host_sim::montecarlo::monte_carlo(&sc, 3, 42, 20, false).unwrap();
+    assert_eq!(again.runs[0].rms_deg, mc.runs[0].rms_deg);
+    let other = host_sim::montecarlo::monte_carlo(&sc, 1, 43, 20, false).unwrap();
+    assert_ne!(other.runs[0].rms_deg, mc.runs[0].rms_deg);
 }

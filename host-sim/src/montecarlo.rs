@@ -1,0 +1,360 @@
+//! Monte Carlo: the same scenario over many seeds, in parallel, with consistency tests.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::run::{RunOptions, Series, SimError, Summary, run};
+use crate::scenario::Scenario;
+
+/// SplitMix64: the per-run seed from the master seed and the run index, so every random
+/// source of every run differs and the whole set is reproducible.
+pub fn run_seed(master: u64, index: u64) -> u64 {
+    let mut z = master.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(index.wrapping_add(1)));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The two-sided 95 % band of `χ²(n)/n` (Wilson–Hilferty; within 1 % for n ≥ 30).
+pub fn chi2_mean_band(n: f64) -> (f64, f64) {
+    let z = 1.959_964;
+    let c = 2.0 / (9.0 * n);
+    (
+        (1.0 - c - z * c.sqrt()).powi(3),
+        (1.0 - c + z * c.sqrt()).powi(3),
+    )
+}
+
+/// One consistency test.
+#[derive(Debug, Clone, Serialize)]
+pub struct Test {
+    /// What is tested.
+    pub name: String,
+    /// The statistic.
+    pub value: f64,
+    /// Accepted interval.
+    pub band: [f64; 2],
+    /// Passed.
+    pub pass: bool,
+}
+
+/// `montecarlo.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Aggregate {
+    /// Scenario name.
+    pub scenario: String,
+    /// Master seed.
+    pub master_seed: u64,
+    /// Runs.
+    pub runs: usize,
+    /// Mean per-axis RMS attitude error, deg.
+    pub rms_mean_deg: [f64; 3],
+    /// 95th percentile of the per-axis RMS, deg.
+    pub rms_p95_deg: [f64; 3],
+    /// Mean of the filter's RMS 1σ, deg.
+    pub sigma_mean_deg: [f64; 3],
+    /// Mean per-axis RMS bias error, °/s.
+    pub bias_rms_mean_deg_s: [f64; 3],
+    /// Fraction of all errors inside ±3σ, per axis.
+    pub in_3sigma: [f64; 3],
+    /// Average attitude NEES over runs and sample times (3 expected).
+    pub nees_att_mean: f64,
+    /// Fraction of sample times whose run-averaged attitude NEES is inside its band.
+    pub nees_time_fraction_inside: f64,
+    /// The tests.
+    pub tests: Vec<Test>,
+    /// All tests passed.
+    pub pass: bool,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Runs per minute.
+    pub runs_per_minute: f64,
+}
+
+/// Everything a Monte Carlo produced.
+#[derive(Debug, Clone)]
+pub struct MonteCarlo {
+    /// Per-run summaries, in run order.
+    pub runs: Vec<Summary>,
+    /// Per-run series, in run order.
+    pub series: Vec<Series>,
+    /// Aggregates and tests.
+    pub aggregate: Aggregate,
+    /// Run-averaged attitude NEES per sample time `(t, mean)`, and its band.
+    pub nees_series: Vec<(f64, f64)>,
+    /// The band of `nees_series`.
+    pub nees_band: (f64, f64),
+}
+
+fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let idx = ((v.len() - 1) as f64 * p).round() as usize;
+    v[idx.min(v.len() - 1)]
+}
+
+/// Run `n` seeds of `sc` on all cores, sampling each run's series every `every` steps.
+pub fn monte_carlo(
+    sc: &Scenario,
+    n: usize,
+    master_seed: u64,
+    every: usize,
+    progress: bool,
+) -> Result<MonteCarlo, SimError> {
+    sc.validate().map_err(SimError::Scenario)?;
+    let bar = if progress {
+        ProgressBar::new(n as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_message(sc.name.clone());
+    let started = Instant::now();
+    let failed = AtomicBool::new(false);
+    let results: Vec<Result<(Summary, Series), SimError>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            if failed.load(Ordering::Relaxed) {
+                return Err(SimError::Scenario(
+                    "stopped after an earlier run failed".into(),
+                ));
+            }
+            let r = run(
+                sc,
+                RunOptions {
+                    seed: run_seed(master_seed, i as u64),
+                    log: false,
+                    series_every: every,
+                },
+            );
+            bar.inc(1);
+            match r {
+                Ok(r) => Ok((r.summary, r.series)),
+                Err(e) => {
+                    failed.store(true, Ordering::Relaxed);
+                    Err(e)
+                }
+            }
+        })
+        .collect();
+    bar.finish();
+    let wall = started.elapsed().as_secs_f64();
+    let mut runs = Vec::with_capacity(n);
+    let mut series = Vec::with_capacity(n);
+    for r in results {
+        let (s, ser) = r?;
+        runs.push(s);
+        series.push(ser);
+    }
+    Ok(aggregate(sc, master_seed, runs, series, wall))
+}
+
+fn aggregate(
+    sc: &Scenario,
+    master_seed: u64,
+    runs: Vec<Summary>,
+    series: Vec<Series>,
+    wall: f64,
+) -> MonteCarlo {
+    let n = runs.len() as f64;
+    let mean3 = |f: &dyn Fn(&Summary) -> [f64; 3]| {
+        let mut m = [0.0; 3];
+        for s in &runs {
+            let v = f(s);
+            for i in 0..3 {
+                m[i] += v[i] / n;
+            }
+        }
+        m
+    };
+    let rms_mean = mean3(&|s| s.rms_deg);
+    let sigma_mean = mean3(&|s| s.sigma_rms_deg);
+    let bias_mean = mean3(&|s| s.bias_rms_deg_s);
+    let in3 = mean3(&|s| s.in_3sigma);
+    let p95 = [0, 1, 2].map(|i| percentile(runs.iter().map(|s| s.rms_deg[i]).collect(), 0.95));
+
+    // Attitude NEES at each common sample time with t ≥ metrics_from_s.
+    let len = series.iter().map(Vec::len).min().unwrap_or(0);
+    let mut nees_series = Vec::new();
+    for k in 0..len {
+        let t = series[0][k].t;
+        if t < sc.metrics_from_s || series.iter().any(|s| (s[k].t - t).abs() > 1e-6) {
+            continue;
+        }
+        let m = series.iter().map(|s| s[k].nees_att).sum::<f64>() / n;
+        nees_series.push((t, m));
+    }
+    let (lo, hi) = chi2_mean_band(3.0 * n);
+    let band = (3.0 * lo, 3.0 * hi);
+    let inside = nees_series
+        .iter()
+        .filter(|(_, m)| *m >= band.0 && *m <= band.1)
+        .count();
+    let frac = if nees_series.is_empty() {
+        f64::NAN
+    } else {
+        inside as f64 / nees_series.len() as f64
+    };
+    let nees_mean = nees_series.iter().map(|x| x.1).sum::<f64>() / nees_series.len().max(1) as f64;
+
+    let mut tests = vec![
+        // Averaging over time as well as runs only narrows the spread, so the N-run
+        // band is a conservative acceptance interval for the grand mean.
+        Test {
+            name: "attitude NEES, mean over runs and time, in the 95 % band of N runs × 3 dof"
+                .into(),
+            value: nees_mean,
+            band: [band.0, band.1],
+            pass: nees_mean >= band.0 && nees_mean <= band.1,
+        },
+        // Each time's run average falls outside its 95 % band 5 % of the time when the
+        // filter is consistent; 10 % allows for the correlation between sample times.
+        Test {
+            name: "attitude NEES, fraction of sample times inside the band".into(),
+            value: frac,
+            band: [0.90, 1.0],
+            pass: frac >= 0.90,
+        },
+    ];
+    for i in 0..3 {
+        tests.push(Test {
+            name: format!("errors inside ±3σ, axis {}", ["x", "y", "z"][i]),
+            value: in3[i],
+            band: [0.97, 1.0],
+            pass: in3[i] >= 0.97,
+        });
+    }
+    // NIS per sensor: the mean over runs of each run's mean NIS, against its degrees of
+    // freedom (3 for the star tracker; 2 for a unit-vector sensor, whose residual has
+    // no component along the prediction), within ±15 %.
+    let nis = |f: &dyn Fn(&Summary) -> f64| {
+        let v: Vec<f64> = runs.iter().map(f).filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            None
+        } else {
+            Some(v.iter().sum::<f64>() / v.len() as f64)
+        }
+    };
+    for (name, dof, value) in [
+        ("star", 3.0, nis(&|s| s.nis_mean.star)),
+        ("sun1", 2.0, nis(&|s| s.nis_mean.sun1)),
+        ("sun2", 2.0, nis(&|s| s.nis_mean.sun2)),
+        ("mag", 2.0, nis(&|s| s.nis_mean.mag)),
+    ] {
+        if let Some(v) = value {
+            // The sun sensors are deliberately de-weighted (1° for a 0.1° error), so
+            // their NIS is expected far below 2: only an upper bound applies.
+            let lo = if name.starts_with("sun") {
+                0.0
+            } else {
+                0.85 * dof
+            };
+            tests.push(Test {
+                name: format!("NIS mean, {name} ({dof} dof)"),
+                value: v,
+                band: [lo, 1.15 * dof],
+                pass: v >= lo && v <= 1.15 * dof,
+            });
+        }
+    }
+    let pass = tests.iter().all(|t| t.pass);
+    let aggregate = Aggregate {
+        scenario: sc.name.clone(),
+        master_seed,
+        runs: runs.len(),
+        rms_mean_deg: rms_mean,
+        rms_p95_deg: p95,
+        sigma_mean_deg: sigma_mean,
+        bias_rms_mean_deg_s: bias_mean,
+        in_3sigma: in3,
+        nees_att_mean: nees_mean,
+        nees_time_fraction_inside: frac,
+        tests,
+        pass,
+        wall_s: wall,
+        runs_per_minute: n / wall * 60.0,
+    };
+    MonteCarlo {
+        runs,
+        series,
+        aggregate,
+        nees_series,
+        nees_band: band,
+    }
+}
+
+/// Write `montecarlo.csv` and `montecarlo.json` into `dir`.
+pub fn write(dir: &std::path::Path, mc: &MonteCarlo) -> std::io::Result<()> {
+    use std::io::Write;
+    std::fs::create_dir_all(dir)?;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("montecarlo.csv"))?);
+    writeln!(
+        w,
+        "seed,rms_x_deg,rms_y_deg,rms_z_deg,bias_rms_x_deg_s,bias_rms_y_deg_s,bias_rms_z_deg_s,max_error_deg,nees_mean,nis_star,nis_sun1,nis_sun2,nis_mag,used_star,gated_star,used_sun1,gated_sun1,used_sun2,gated_sun2,used_mag,gated_mag,wall_s"
+    )?;
+    for s in &mc.runs {
+        writeln!(
+            w,
+            "{},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{},{:.4}",
+            s.seed,
+            s.rms_deg[0],
+            s.rms_deg[1],
+            s.rms_deg[2],
+            s.bias_rms_deg_s[0],
+            s.bias_rms_deg_s[1],
+            s.bias_rms_deg_s[2],
+            s.max_error_deg,
+            s.nees_mean,
+            s.nis_mean.star,
+            s.nis_mean.sun1,
+            s.nis_mean.sun2,
+            s.nis_mean.mag,
+            s.used.star,
+            s.gated.star,
+            s.used.sun1,
+            s.gated.sun1,
+            s.used.sun2,
+            s.gated.sun2,
+            s.used.mag,
+            s.gated.mag,
+            s.wall_s
+        )?;
+    }
+    w.flush()?;
+    let json = serde_json::to_string_pretty(&mc.aggregate).map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("montecarlo.json"), json + "\n")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chi2_band_matches_tabulated_quantiles() {
+        // χ²(300): 2.5 % and 97.5 % points 253.9 and 349.9 (standard tables).
+        let (lo, hi) = chi2_mean_band(300.0);
+        assert!(
+            (lo * 300.0 - 253.9).abs() < 0.5 && (hi * 300.0 - 349.9).abs() < 0.5,
+            "{lo} {hi}"
+        );
+    }
+
+    #[test]
+    fn run_seeds_differ_and_repeat() {
+        assert_ne!(run_seed(1, 0), run_seed(1, 1));
+        assert_ne!(run_seed(1, 0), run_seed(2, 0));
+        assert_eq!(run_seed(7, 3), run_seed(7, 3));
+    }
+}
