@@ -90,6 +90,27 @@ pub struct MonteCarlo {
     pub nees_band: (f64, f64),
 }
 
+/// Each run's series trimmed to the latest common start time and the shortest common
+/// length, so index `k` is the same time in every run.
+pub fn align(series: &[Series]) -> Vec<&[crate::run::Sample]> {
+    let start = series
+        .iter()
+        .filter_map(|s| s.first().map(|x| x.t))
+        .fold(f64::MIN, f64::max);
+    let trimmed: Vec<&[crate::run::Sample]> = series
+        .iter()
+        .map(|s| {
+            let i = s
+                .iter()
+                .position(|x| x.t >= start - 1e-9)
+                .unwrap_or(s.len());
+            &s[i..]
+        })
+        .collect();
+    let len = trimmed.iter().map(|s| s.len()).min().unwrap_or(0);
+    trimmed.into_iter().map(|s| &s[..len]).collect()
+}
+
 fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     if v.is_empty() {
@@ -185,16 +206,19 @@ fn aggregate(
     let in3 = mean3(&|s| s.in_3sigma);
     let p95 = [0, 1, 2].map(|i| percentile(runs.iter().map(|s| s.rms_deg[i]).collect(), 0.95));
 
-    // Attitude NEES at each common sample time with t ≥ metrics_from_s.
-    let len = series.iter().map(Vec::len).min().unwrap_or(0);
+    // Attitude NEES at each common sample time with t ≥ metrics_from_s (runs may
+    // initialise at different times, so align on time, not index).
+    let aligned = align(&series);
     let mut nees_series = Vec::new();
-    for k in 0..len {
-        let t = series[0][k].t;
-        if t < sc.metrics_from_s || series.iter().any(|s| (s[k].t - t).abs() > 1e-6) {
-            continue;
+    if let Some(first) = aligned.first() {
+        for k in 0..first.len() {
+            let t = first[k].t;
+            if t < sc.metrics_from_s {
+                continue;
+            }
+            let m = aligned.iter().map(|s| s[k].nees_att).sum::<f64>() / n;
+            nees_series.push((t, m));
         }
-        let m = series.iter().map(|s| s[k].nees_att).sum::<f64>() / n;
-        nees_series.push((t, m));
     }
     let (lo, hi) = chi2_mean_band(3.0 * n);
     let band = (3.0 * lo, 3.0 * hi);

@@ -233,28 +233,26 @@ pub fn simple(
 /// `mc_errors.png` (every run's error overlaid, with the mean ±3σ) and `mc_nees.png`.
 pub fn plot_mc(dir: &Path, mc: &crate::montecarlo::MonteCarlo) -> Res {
     let deg = 180.0 / std::f64::consts::PI;
-    let len = mc.series.iter().map(Vec::len).min().unwrap_or(0);
+    let aligned = crate::montecarlo::align(&mc.series);
+    let len = aligned.first().map_or(0, |s| s.len());
     let step = (len / 600).max(1);
-    let t: Vec<f64> = mc
-        .series
+    let t: Vec<f64> = aligned
         .first()
-        .map(|s| s.iter().take(len).step_by(step).map(|x| x.t).collect())
+        .map(|s| s.iter().step_by(step).map(|x| x.t).collect())
         .unwrap_or_default();
-    let lines: Vec<[Vec<f64>; 3]> = mc
-        .series
+    let lines: Vec<[Vec<f64>; 3]> = aligned
         .iter()
         .map(|s| {
-            let s: Vec<Sample> = s.iter().take(len).step_by(step).copied().collect();
+            let s: Vec<Sample> = s.iter().step_by(step).copied().collect();
             split(&s, |x| x.err, deg)
         })
         .collect();
-    let n = mc.series.len().max(1) as f64;
+    let n = aligned.len().max(1) as f64;
     let env: [Vec<f64>; 3] = [0, 1, 2].map(|i| {
         (0..t.len())
             .map(|k| {
                 3.0 * deg
-                    * (mc
-                        .series
+                    * (aligned
                         .iter()
                         .map(|s| s[k * step].sigma[i].powi(2))
                         .sum::<f64>()

@@ -176,8 +176,11 @@ pub struct SunConfig {
     pub white_deg: f64,
     /// σ the filter is given per axis, degrees. Larger than the 0.1° error because the
     /// spatial error is correlated over minutes: a filter told 0.1° white at 5 Hz would
-    /// average it down and believe itself to 0.005°. With ARW σv and rate f, the
-    /// steady-state attitude variance is ≈ σv·σ/√f, which equals (0.1°)² for σ ≈ 0.8°.
+    /// average it down and believe itself to 0.005°. With ARW σv and rate f the
+    /// steady-state attitude variance is ≈ σv·σ/√f, which reaches (0.1°)² for σ ≈ 0.8°;
+    /// where the sun alone observes an axis for many minutes the filter remembers
+    /// longer than that, and 2° keeps it consistent (100 runs of thesis-3: attitude NEES
+    /// 2.96 with 2°, 3.24 with 1°; 3 expected).
     pub filter_sigma_deg: f64,
 }
 
@@ -190,7 +193,7 @@ impl Default for SunConfig {
             fov_deg: 70.0,
             spatial_rms_deg: 0.1,
             white_deg: 0.01,
-            filter_sigma_deg: 1.0,
+            filter_sigma_deg: 2.0,
         }
     }
 }
