@@ -450,13 +450,20 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     let mut initialised_at = f64::NAN;
     let mut w_mean = att.w;
     let prec = astro::precession(epoch0.centuries());
+    let sun_refresh = (1.0 / dt).round().max(1.0) as usize;
+    let mut sun_dir = astro::sun_eci_with(&prec, &epoch0).normalize();
+    let mut set: Vec<Measurement> = Vec::with_capacity(4);
+    let mut vectors: Vec<VectorMeasurement> = Vec::with_capacity(3);
     let started = Instant::now();
     let gyro_noise_sd = (arw * arw / dt + rrw * rrw * dt / 12.0).sqrt();
 
     for k in 0..=n_steps {
         let t = k as f64 * dt;
         let epoch = epoch0.plus(t);
-        let sun_dir = astro::sun_eci_with(&prec, &epoch).normalize();
+        // The Sun moves 0.04° an hour: evaluate the ephemeris once a simulated second.
+        if k % sun_refresh == 0 {
+            sun_dir = astro::sun_eci_with(&prec, &epoch).normalize();
+        }
         let eclipse = astro::in_shadow(&orb.r, &sun_dir, orbit::RE);
         let mut gyro_meas = V3::zeros();
         if k > 0 {
@@ -507,8 +514,8 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
             history.pop_front();
         }
 
-        let mut set: Vec<Measurement> = Vec::with_capacity(4);
-        let mut vectors: Vec<VectorMeasurement> = Vec::with_capacity(3);
+        set.clear();
+        vectors.clear();
         let log_meas = |logs: &mut Option<Logs>, row: MeasRow| {
             if let Some(l) = logs.as_mut() {
                 l.meas.push(row);
