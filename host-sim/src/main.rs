@@ -216,15 +216,12 @@ fn main() -> ExitCode {
             no_plots,
         } => {
             let mut sc = match load(&scenario, &config) {
-                Ok(s) => s,
+                Ok(s) => s.with_duration(duration),
                 Err(e) => {
                     eprintln!("host-sim: {e}");
                     return ExitCode::from(2);
                 }
             };
-            if duration.is_some() {
-                sc.duration_s = duration;
-            }
             if let Some(e) = init_error_deg {
                 sc.filter.initial_error_deg = e;
             }
@@ -263,16 +260,13 @@ fn main() -> ExitCode {
             duration,
             plots,
         } => {
-            let mut sc = match load(&scenario, &config) {
-                Ok(s) => s,
+            let sc = match load(&scenario, &config) {
+                Ok(s) => s.with_duration(duration),
                 Err(e) => {
                     eprintln!("host-sim: {e}");
                     return ExitCode::from(2);
                 }
             };
-            if duration.is_some() {
-                sc.duration_s = duration;
-            }
             eprintln!("host-sim: flying {} (seed {seed}) …", sc.name);
             let result = match run(
                 &sc,

@@ -343,6 +343,15 @@ impl Scenario {
         Some(s)
     }
 
+    /// The same scenario with its duration replaced when `duration_s` is given.
+    #[must_use]
+    pub fn with_duration(mut self, duration_s: Option<f64>) -> Scenario {
+        if duration_s.is_some() {
+            self.duration_s = duration_s;
+        }
+        self
+    }
+
     /// Parse a TOML scenario; unknown keys are errors.
     pub fn from_toml(text: &str) -> Result<Scenario, toml::de::Error> {
         toml::from_str(text)
