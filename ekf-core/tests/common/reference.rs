@@ -114,14 +114,20 @@ impl RefMekf {
                     }
                 }
                 RefMeas::Vector(b, r_eci, mount, sigma) => {
-                    // Predicted ĥ = M A(q̂) r; residual in the tangent plane at the
-                    // measured b with length 2 tan(angle/2); H at the measured b.
+                    // Predicted ĥ = M A(q̂) r, H = [M [A(q̂) r ×] 0], residual in the
+                    // tangent plane at ĥ with length 2 tan(angle/2), and R widened by the
+                    // linearisation term (½ tr P_αα)².
                     let b = b.normalize();
-                    let hh = mount * (a * r_eci.normalize());
-                    let c = b.dot(&hh);
+                    let ar = a * r_eci.normalize();
+                    let hh = mount * ar;
+                    let c = hh.dot(&b);
                     h.fixed_view_mut::<3, 3>(0, 0)
-                        .copy_from(&(skew(&b) * mount));
-                    ((b * c - hh) * (2.0 / (1.0 + c)), sigma * sigma)
+                        .copy_from(&(mount * skew(&ar)));
+                    let tr = self.p[(0, 0)] + self.p[(1, 1)] + self.p[(2, 2)];
+                    (
+                        (b - hh * c) * (2.0 / (1.0 + c)),
+                        sigma * sigma + 0.25 * tr * tr,
+                    )
                 }
             };
             let rm = M3::identity() * r;
