@@ -47,3 +47,64 @@ pub fn run_fixed_input(steps: u32) -> Result<Summary, FilterError> {
         sigma_rad: e.sigma[0],
     })
 }
+
+/// Cost of the filter's operations, in the units of the `now` clock, each averaged over
+/// 20 calls on a converged filter.
+#[derive(Clone, Copy, Debug)]
+pub struct StepCost {
+    /// One propagation.
+    pub propagate: u32,
+    /// One star-tracker update.
+    pub star_update: u32,
+    /// One vector-sensor (magnetometer) update.
+    pub vector_update: u32,
+}
+
+/// Time `propagate`, a star update and a magnetometer update with the clock `now`
+/// (ticks, increasing).
+pub fn step_costs(mut now: impl FnMut() -> u32) -> Result<StepCost, FilterError> {
+    let rate = Vec3::new(0.0, -1.1068e-3, 0.0);
+    let mut truth = Quat::IDENTITY;
+    let mut f = Mekf::new(FilterConfig::thesis_default()).map_err(|_| FilterError::Numerical)?;
+    f.init(truth.to_array(), [0.0; 3], 0.0)?;
+    let mut t_s = 0.0f64;
+    let step = |f: &mut Mekf, truth: &mut Quat, t_s: &mut f64| -> Result<(), FilterError> {
+        *truth = ekf_core::propagate::increment(&rate, DT_S).mul(truth);
+        *t_s += f64::from(DT_S);
+        f.propagate(rate.into(), DT_S)
+    };
+    for _ in 0..40 {
+        step(&mut f, &mut truth, &mut t_s)?;
+    }
+    let t0 = now();
+    for _ in 0..20 {
+        step(&mut f, &mut truth, &mut t_s)?;
+    }
+    let t1 = now();
+    let star = [Measurement::Star(StarMeasurement {
+        q_eci_to_body: truth.to_array(),
+        t_s,
+    })];
+    for _ in 0..20 {
+        f.update(&star)?;
+    }
+    let t2 = now();
+    let r = Vec3::new(0.3, 0.2, 0.9).normalize();
+    let b = truth.attitude_matrix() * r;
+    let mag = [Measurement::Vector(ekf_core::VectorMeasurement {
+        slot: 2,
+        dir_sensor: b.into(),
+        ref_eci: r.into(),
+        t_s,
+        sigma_rad: None,
+    })];
+    for _ in 0..20 {
+        f.update(&mag)?;
+    }
+    let t3 = now();
+    Ok(StepCost {
+        propagate: t1.wrapping_sub(t0) / 20,
+        star_update: t2.wrapping_sub(t1) / 20,
+        vector_update: t3.wrapping_sub(t2) / 20,
+    })
+}

@@ -3,6 +3,10 @@
 //! solutions), then prints the size of the filter state, the step count, the star updates used, the final attitude
 //! error and 1σ in arcseconds.
 //!
+//! On the target it first measures the instructions one propagation, one star-tracker
+//! update and one magnetometer update take (SysTick under QEMU's `-icount shift=0`,
+//! calibrated against a known loop; see `cargo xtask qemu`).
+//!
 //! On the target it prints over semihosting and exits, so it runs under QEMU:
 //! `cargo run --release -p firmware-stm32 --target thumbv7em-none-eabihf`
 //! (netduinoplus2, STM32F405). Built for the host it prints the same with `println!`.
@@ -21,8 +25,44 @@ mod target {
     use cortex_m_semihosting::{debug, hprintln};
     use panic_halt as _;
 
+    use cortex_m::peripheral::{SYST, syst::SystClkSource};
+
+    /// Ticks of the 24-bit SysTick (down-counter) since `start`, counting up.
+    fn elapsed(start: u32) -> u32 {
+        start.wrapping_sub(SYST::get_current()) & 0x00FF_FFFF
+    }
+
     #[entry]
     fn main() -> ! {
+        if let Some(p) = cortex_m::Peripherals::take() {
+            let mut syst = p.SYST;
+            syst.set_clock_source(SystClkSource::Core);
+            syst.set_reload(0x00FF_FFFF);
+            syst.clear_current();
+            syst.enable_counter();
+            // Under `qemu-system-arm -icount shift=0` every instruction advances the
+            // virtual clock by 1 ns and SysTick counts that clock, so ticks are
+            // proportional to instructions. `asm::delay(n)` is a `subs; bne` loop of
+            // n + 1 turns, exactly 2n + 2 instructions, and calibrates the ratio.
+            let start = SYST::get_current();
+            let a = elapsed(start);
+            cortex_m::asm::delay(1_000_000);
+            let cal = elapsed(start).wrapping_sub(a);
+            let start = SYST::get_current();
+            match super::flight::step_costs(|| elapsed(start)) {
+                Ok(c) => {
+                    let per = |ticks: u32| (u64::from(ticks) * 2_000_002) / u64::from(cal.max(1));
+                    hprintln!(
+                        "SysTick ticks for delay(1e6): {}; instructions per propagate {}, star update {}, magnetometer update {}",
+                        cal,
+                        per(c.propagate),
+                        per(c.star_update),
+                        per(c.vector_update)
+                    );
+                }
+                Err(e) => hprintln!("timing run failed: {:?}", e),
+            }
+        }
         match super::flight::run_fixed_input(super::STEPS) {
             Ok(s) => {
                 hprintln!(
@@ -48,6 +88,14 @@ mod target {
 
 #[cfg(not(target_os = "none"))]
 fn main() {
+    let start = std::time::Instant::now();
+    match flight::step_costs(|| start.elapsed().as_nanos() as u32) {
+        Ok(c) => println!(
+            "host ns per propagate {}, star update {}, magnetometer update {}",
+            c.propagate, c.star_update, c.vector_update
+        ),
+        Err(e) => eprintln!("timing run failed: {e:?}"),
+    }
     match flight::run_fixed_input(STEPS) {
         Ok(s) => println!(
             "filter state {} B; steps {} star updates {} error {} arcsec sigma {} arcsec",

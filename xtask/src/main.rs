@@ -160,6 +160,10 @@ fn qemu() -> Result<(), String> {
             "-machine",
             "netduinoplus2",
             "-nographic",
+            // One virtual nanosecond per instruction: the firmware's SysTick readings
+            // then count instructions (see firmware-stm32).
+            "-icount",
+            "shift=0",
             "-semihosting-config",
             "enable=on,target=native",
             "-kernel",
