@@ -13,12 +13,15 @@
 //!   process noise ([`propagate`]).
 //! - Updates: Murrell's sequential form, one 3×3 inversion per measurement, Joseph
 //!   covariance update, χ²(3) innovation gate, one reset per measurement set
-//!   ([`Mekf::update`]). The star-tracker residual is multiplicative, `2·vec(q_meas ⊗
-//!   q̂⁻¹)` with `H = [I 0]`, so nothing is singular when `q4` passes zero.
+//!   ([`Mekf::update`]). The star-tracker residual is multiplicative, `2·vec(δq)/δq4`
+//!   with `δq = q_meas ⊗ q̂⁻¹` and `H = [I 0]`, so nothing is singular when the
+//!   attitude's `q4` passes zero; vector sensors use unit vectors, `H = [M [A(q̂)r×] 0]`
+//!   and a linearisation term in R that matters only while the attitude is poorly known.
 //! - Initialisation from a star-tracker quaternion or from vector pairs by TRIAD and
 //!   QUEST ([`init`]).
 //! - Time-tagged measurements up to [`FilterConfig::max_latency_s`] old are carried
-//!   forward by the gyro-integrated rotation since their epoch.
+//!   forward by the gyro-integrated rotation since their epoch, and observe the bias
+//!   error through `H_β = H_α·age`.
 //!
 //! ```
 //! use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
