@@ -6,7 +6,7 @@ mod common;
 
 use common::truth::{self, Truth};
 use common::{V3, att_error, q32, q64, qexp, qmul, v32};
-use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement, VectorMeasurement};
+use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
 
 struct Outcome {
     final_att_err_deg: f64,
@@ -38,27 +38,11 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
         }
         if use_vectors {
             if k % 4 == 0 {
-                for (i, b) in s.sun.iter().enumerate() {
-                    if let Some(b) = b {
-                        set.push(Measurement::Vector(VectorMeasurement {
-                            slot: i as u8,
-                            dir_sensor: v32(b),
-                            ref_eci: v32(&truth::sun_eci()),
-                            t_s: s.t,
-                            sigma_rad: None,
-                        }))
-                        .unwrap();
-                    }
+                for v in s.sun_measurements() {
+                    set.push(Measurement::Vector(v)).unwrap();
                 }
             }
-            set.push(Measurement::Vector(VectorMeasurement {
-                slot: 2,
-                dir_sensor: v32(&s.mag),
-                ref_eci: v32(&s.mag_ref),
-                t_s: s.t,
-                sigma_rad: None,
-            }))
-            .unwrap();
+            set.push(Measurement::Vector(s.mag_measurement())).unwrap();
         }
         f.update(&set).unwrap();
         let e = f.estimate().unwrap();
@@ -90,11 +74,11 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
     }
 }
 
-#[test]
-fn star_tracker_only_converges_from_30_deg_and_3_deg_s_bias() {
-    let o = run(true, false, 600.0, 11);
+/// Converged: final error below `max_deg` and inside 3σ, bias inside 3σ ≥ 95 % of the
+/// last 200 s.
+fn assert_converged(o: &Outcome, max_deg: f64) {
     assert!(
-        o.final_att_err_deg < 0.02,
+        o.final_att_err_deg < max_deg,
         "attitude error {}°",
         o.final_att_err_deg
     );
@@ -107,17 +91,11 @@ fn star_tracker_only_converges_from_30_deg_and_3_deg_s_bias() {
 }
 
 #[test]
+fn star_tracker_only_converges_from_30_deg_and_3_deg_s_bias() {
+    assert_converged(&run(true, false, 600.0, 11), 0.02);
+}
+
+#[test]
 fn sun_and_magnetometer_converge_from_30_deg_and_3_deg_s_bias() {
-    let o = run(false, true, 1200.0, 12);
-    assert!(
-        o.final_att_err_deg < 0.3,
-        "attitude error {}°",
-        o.final_att_err_deg
-    );
-    assert!(o.final_att_err_deg < 3.0 * o.final_sigma_deg);
-    assert!(
-        o.bias_ok_fraction > 0.95,
-        "bias inside 3σ only {:.3} of the time",
-        o.bias_ok_fraction
-    );
+    assert_converged(&run(false, true, 1200.0, 12), 0.3);
 }

@@ -6,7 +6,7 @@ mod common;
 use common::reference::{RefMeas, RefMekf};
 use common::truth::{self, Truth};
 use common::{att_error, q32, q64, v32};
-use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement, VectorMeasurement};
+use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
 
 #[test]
 fn f32_filter_tracks_f64_reference_over_one_orbit() {
@@ -39,16 +39,11 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
             rset.push(RefMeas::Star(s.star));
         }
         if k % 4 == 0 {
-            for (i, sun) in s.sun.iter().enumerate() {
-                if let Some(b) = sun {
-                    set.push(Measurement::Vector(VectorMeasurement {
-                        slot: i as u8,
-                        dir_sensor: v32(b),
-                        ref_eci: v32(&truth::sun_eci()),
-                        t_s: s.t,
-                        sigma_rad: None,
-                    }))
-                    .unwrap();
+            for v in s.sun_measurements() {
+                set.push(Measurement::Vector(v)).unwrap();
+            }
+            for (i, b) in s.sun.iter().enumerate() {
+                if let Some(b) = b {
                     rset.push(RefMeas::Vector(
                         *b,
                         truth::sun_eci(),
@@ -58,14 +53,7 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
                 }
             }
         }
-        set.push(Measurement::Vector(VectorMeasurement {
-            slot: 2,
-            dir_sensor: v32(&s.mag),
-            ref_eci: v32(&s.mag_ref),
-            t_s: s.t,
-            sigma_rad: None,
-        }))
-        .unwrap();
+        set.push(Measurement::Vector(s.mag_measurement())).unwrap();
         rset.push(RefMeas::Vector(
             s.mag,
             s.mag_ref,

@@ -121,16 +121,7 @@ fn size() -> Result<(), String> {
             println!("{target:<24} {krate:<16} {t:>10} {d:>10} {b:>10}");
         }
     }
-    run(Command::new("cargo").args([
-        "build",
-        "--quiet",
-        "--release",
-        "-p",
-        "firmware-stm32",
-        "--target",
-        "thumbv7em-none-eabihf",
-    ]))?;
-    let fw = root().join("target/thumbv7em-none-eabihf/release/firmware-stm32");
+    let fw = build_firmware()?;
     let (t, d, b) = sizes(&ls, &fw)?;
     println!(
         "{:<24} {:<16} {t:>10} {d:>10} {b:>10}",
@@ -142,7 +133,8 @@ fn size() -> Result<(), String> {
     Ok(())
 }
 
-fn qemu() -> Result<(), String> {
+/// Release build of `firmware-stm32` for the flight target; returns the ELF's path.
+fn build_firmware() -> Result<PathBuf, String> {
     run(Command::new("cargo").args([
         "build",
         "--quiet",
@@ -152,7 +144,11 @@ fn qemu() -> Result<(), String> {
         "--target",
         "thumbv7em-none-eabihf",
     ]))?;
-    let fw = root().join("target/thumbv7em-none-eabihf/release/firmware-stm32");
+    Ok(root().join("target/thumbv7em-none-eabihf/release/firmware-stm32"))
+}
+
+fn qemu() -> Result<(), String> {
+    let fw = build_firmware()?;
     let out = run(Command::new("qemu-system-arm")
         .args([
             "-cpu",

@@ -174,3 +174,34 @@ impl Truth {
         }
     }
 }
+
+impl Sample {
+    /// The sun-sensor measurements of this sample (slots 0 and 1, those in view), as
+    /// the f32 filter takes them.
+    pub fn sun_measurements(&self) -> Vec<ekf_core::VectorMeasurement> {
+        self.sun
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| {
+                b.map(|b| ekf_core::VectorMeasurement {
+                    slot: i as u8,
+                    dir_sensor: super::v32(&b),
+                    ref_eci: super::v32(&sun_eci()),
+                    t_s: self.t,
+                    sigma_rad: None,
+                })
+            })
+            .collect()
+    }
+
+    /// The magnetometer measurement of this sample (slot 2).
+    pub fn mag_measurement(&self) -> ekf_core::VectorMeasurement {
+        ekf_core::VectorMeasurement {
+            slot: 2,
+            dir_sensor: super::v32(&self.mag),
+            ref_eci: super::v32(&self.mag_ref),
+            t_s: self.t,
+            sigma_rad: None,
+        }
+    }
+}
