@@ -6,10 +6,10 @@ use std::hint::black_box;
 
 fn running() -> Mekf {
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init([0.1, 0.2, 0.3, 0.9], [0.01, -0.02, 0.005], 0.0)
+    f.init([0.1, 0.2, 0.3, 0.9], [0.01, -0.02, 0.005], 0)
         .unwrap();
-    for _ in 0..40 {
-        f.propagate([0.02, -0.01, 0.03], 0.05).unwrap();
+    for k in 1..=40 {
+        f.propagate([0.02, -0.01, 0.03], k * 50_000).unwrap();
     }
     f
 }
@@ -20,13 +20,13 @@ fn bench(c: &mut Criterion) {
     c.bench_function("propagate", |b| {
         b.iter_batched_ref(
             || f.clone(),
-            |f| f.propagate(black_box([0.02, -0.01, 0.03]), 0.05),
+            |f| f.propagate(black_box([0.02, -0.01, 0.03]), e.t_us + 50_000),
             BatchSize::SmallInput,
         )
     });
     let star = [Measurement::Star(StarMeasurement {
-        q_eci_to_body: e.q_eci_to_body,
-        t_s: e.t_s,
+        q_eci_to_tracker: e.q_eci_to_body,
+        t_us: e.t_us,
     })];
     c.bench_function("update star tracker", |b| {
         b.iter_batched_ref(
@@ -43,7 +43,7 @@ fn bench(c: &mut Criterion) {
         slot: 2,
         dir_sensor: b_body.into(),
         ref_eci: r.into(),
-        t_s: e.t_s,
+        t_us: e.t_us,
         sigma_rad: None,
     })];
     c.bench_function("update vector sensor", |b| {
@@ -54,8 +54,8 @@ fn bench(c: &mut Criterion) {
         )
     });
     let late = [Measurement::Star(StarMeasurement {
-        q_eci_to_body: e.q_eci_to_body,
-        t_s: e.t_s - 0.3,
+        q_eci_to_tracker: e.q_eci_to_body,
+        t_us: e.t_us - 300_000,
     })];
     c.bench_function("update star tracker 0.3 s late", |b| {
         b.iter_batched_ref(

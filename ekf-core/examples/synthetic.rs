@@ -43,7 +43,7 @@ fn main() {
     let mut truth = Quat::IDENTITY;
     let start = Quat::from_rotation_vector(&Vec3::new(0.0, 0.0, units::DEG * 5.0)).mul(&truth);
     let mut f = Mekf::new(cfg).expect("the default configuration is valid");
-    f.init(start.to_array(), [0.0; 3], 0.0)
+    f.init(start.to_array(), [0.0; 3], 0)
         .expect("finite initial state");
     let arw = cfg.gyro.arw_rad_sqrt_s as f64;
     println!(
@@ -55,16 +55,18 @@ fn main() {
     for k in 1..=steps {
         truth = ekf_core::propagate::increment(&rate, dt).mul(&truth);
         let gyro = rate + bias + noise.vec3(arw / (dt as f64).sqrt());
-        f.propagate(gyro.into(), dt).expect("gyro sample in range");
         let t = k as f64 * dt as f64;
+        let t_us = ekf_core::time::us_from_secs(t).expect("positive time");
+        f.propagate(gyro.into(), t_us)
+            .expect("gyro sample in range");
         if k % 20 == 0 {
             let meas =
-                Quat::from_rotation_vector(&noise.vec3(cfg.star_sigma_rad as f64)).mul(&truth);
+                Quat::from_rotation_vector(&noise.vec3(cfg.star.sigma_rad[0] as f64)).mul(&truth);
             f.update(&[Measurement::Star(StarMeasurement {
-                q_eci_to_body: meas.to_array(),
-                t_s: t,
+                q_eci_to_tracker: meas.to_array(),
+                t_us,
             })])
-            .expect("valid measurement");
+            .expect("a set of one");
         }
         let e = f.estimate().expect("initialised");
         let err = truth.error_from(&Quat::from_array(e.q_eci_to_body));
@@ -94,7 +96,7 @@ fn main() {
     let h = f.health();
     println!("RMS error for t ≥ 1000 s [deg] x/y/z: {}", rms.join(" / "));
     println!(
-        "star-tracker updates used {}, gated {}; P floors applied {}",
-        h.star.used, h.star.gated, h.floors_applied
+        "star-tracker updates fused {}, gated {}; P floors applied {}",
+        h.star.fused, h.star.gated, h.floors_applied
     );
 }

@@ -102,8 +102,11 @@ pub struct DatasheetFigures {
     pub gyro_initial_bias_deg_s: f32,
     /// Gyro range, °/s; faster samples are refused.
     pub gyro_range_deg_s: f32,
-    /// Star-tracker accuracy, arcsec 3σ per axis.
-    pub star_arcsec_3sigma: f32,
+    /// Star-tracker accuracy, arcsec 3σ, about the tracker's x, y (cross-boresight)
+    /// and z (boresight, roll) axes.
+    pub star_arcsec_3sigma: [f32; 3],
+    /// Star-tracker mounting: rotation body → tracker, row-major.
+    pub star_dcm_body_to_tracker: [[f32; 3]; 3],
     /// Vector sensors by slot.
     pub vector_sensors: [Option<VectorSensorFigures>; MAX_VECTOR_SENSORS],
     /// Initial attitude uncertainty, degrees 1σ per axis (P₀).
@@ -112,7 +115,8 @@ pub struct DatasheetFigures {
 
 impl DatasheetFigures {
     /// The thesis's sensor set (SPEC §4): ADIS16405 gyro (N = 0.028 °/√s,
-    /// K = 0.00018 °/√s³, initial bias 3 °/s, ±300 °/s), a 70″ (3σ) star tracker, two
+    /// K = 0.00018 °/√s³, initial bias 3 °/s, ±300 °/s), a body-aligned star tracker
+    /// of 70″ (3σ) on every axis (the thesis's isotropic model), two
     /// SS-411 sun sensors at 0.1° rms mounted `R_y(20°)` (slot 0) and `R_y(160°)`
     /// (slot 1), and the ADIS16405 magnetometer, body-aligned (slot 2), 1.25 mgauss
     /// (1.25e-7 T) rms on a ~30 µT field; 30° initial attitude uncertainty.
@@ -127,7 +131,8 @@ impl DatasheetFigures {
             gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(0.00018),
             gyro_initial_bias_deg_s: 3.0,
             gyro_range_deg_s: 300.0,
-            star_arcsec_3sigma: 70.0,
+            star_arcsec_3sigma: [70.0; 3],
+            star_dcm_body_to_tracker: IDENTITY3,
             vector_sensors: [
                 Some(sun(20.0)),
                 Some(sun(160.0)),
@@ -144,6 +149,9 @@ impl DatasheetFigures {
         }
     }
 }
+
+/// The identity rotation, row-major.
+pub const IDENTITY3: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 /// `R_y(a) = [[cos a, 0, −sin a], [0, 1, 0], [sin a, 0, cos a]]` (SPEC §4, the thesis's
 /// `DCM(2,a)`), `a` in degrees.
@@ -170,7 +178,7 @@ impl VectorSensorConfig {
     #[must_use]
     pub fn body_aligned(sigma_rad: f32) -> VectorSensorConfig {
         VectorSensorConfig {
-            dcm_body_to_sensor: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            dcm_body_to_sensor: IDENTITY3,
             sigma_rad,
         }
     }
@@ -181,6 +189,30 @@ impl VectorSensorConfig {
         VectorSensorConfig {
             dcm_body_to_sensor: rot_y(angle_deg),
             sigma_rad,
+        }
+    }
+}
+
+/// The star tracker: its mounting and its noise per tracker axis.
+///
+/// Real trackers are several times less accurate about the boresight (roll) than
+/// across it; the filter weights each tracker axis by its own σ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct StarTrackerConfig {
+    /// `C`: rotation body → tracker, row-major; the tracker reports `A(q_tr) = C A(q)`.
+    pub dcm_body_to_tracker: [[f32; 3]; 3],
+    /// 1σ per tracker axis x, y (cross-boresight) and z (boresight), rad.
+    pub sigma_rad: [f32; 3],
+}
+
+impl StarTrackerConfig {
+    /// A body-aligned tracker with the same σ on every axis.
+    #[must_use]
+    pub fn isotropic(sigma_rad: f32) -> StarTrackerConfig {
+        StarTrackerConfig {
+            dcm_body_to_tracker: IDENTITY3,
+            sigma_rad: [sigma_rad; 3],
         }
     }
 }
@@ -201,40 +233,49 @@ pub struct InitialSigma {
 pub struct FilterConfig {
     /// Gyro noise.
     pub gyro: GyroNoise,
-    /// Star-tracker 1σ per axis, rad (its quaternion is taken as ECI→body).
-    pub star_sigma_rad: f32,
+    /// The star tracker.
+    pub star: StarTrackerConfig,
     /// The vector sensors, by slot; a measurement names its slot.
     pub vector_sensors: [Option<VectorSensorConfig>; MAX_VECTOR_SENSORS],
     /// P₀ at initialisation.
     pub initial_sigma: InitialSigma,
-    /// χ²(3) gate on the normalised innovation squared `νᵀS⁻¹ν`; a measurement above it
-    /// is counted and discarded. 16.27 is the 99.9 % point.
-    pub gate_nis: f32,
-    /// How old a measurement may be (s) and still be applied at its own epoch.
+    /// Probability of the χ² innovation gate: a measurement whose NIS exceeds the
+    /// `gate_probability` quantile of χ²(dof) — 3 dof for the star tracker, 2 for a
+    /// vector sensor — is counted and discarded. 1.0 turns gating off.
+    pub gate_probability: f32,
+    /// This many measurement sets in a row with every member gated trigger the
+    /// recovery path ([`crate::RecoveryCause::Divergence`]).
+    pub divergence_gated_in_row: u16,
+    /// How old a measurement may be (s) and still be fused at its own epoch; also
+    /// bounded by the gyro history ([`crate::HISTORY_LEN`] samples).
     pub max_latency_s: f32,
     /// Largest accepted gyro rate magnitude, rad/s; larger is an input error.
     pub max_rate_rad_s: f32,
-    /// Largest accepted propagation step, s.
+    /// Largest gap between gyro samples, s, that is propagated; a longer gap takes the
+    /// recovery path ([`crate::RecoveryCause::TimeGap`]).
     pub max_dt_s: f32,
     /// Floors on the diagonal of P: attitude rad², bias (rad/s)².
     pub p_floor: [f32; 2],
+    /// Ceilings on the diagonal of P during a coast: attitude rad², bias (rad/s)².
+    pub p_ceiling: [f32; 2],
 }
 
-/// χ²(3) 99.9 % point.
-pub const CHI2_3_999: f32 = 16.27;
+/// The default gate probability, 99.9 %.
+pub const GATE_PROBABILITY: f32 = 0.999;
 
 impl FilterConfig {
-    /// [`DatasheetFigures::thesis`] converted, with a 99.9 % gate, 1 s latency limit,
-    /// 1 s step limit.
+    /// [`DatasheetFigures::thesis`] converted, with the limits of
+    /// [`FilterConfig::from_datasheet`].
     #[must_use]
     pub fn thesis_default() -> FilterConfig {
         FilterConfig::from_datasheet(&DatasheetFigures::thesis())
     }
 
     /// Convert datasheet figures (each through a named [`crate::units`] function) and
-    /// take the default limits: gate [`CHI2_3_999`], `max_latency_s` 1 s, `max_dt_s` 1 s,
-    /// floors 1e-16 rad² and 1e-20 (rad/s)². Check the result with [`Self::validate`]
-    /// (done by [`crate::Mekf::new`]).
+    /// take the default limits: gate probability [`GATE_PROBABILITY`], divergence after
+    /// 100 all-gated sets in a row (5 s at 20 Hz), `max_latency_s` 0.75 s, `max_dt_s` 1 s, floors 1e-16 rad² and
+    /// 1e-20 (rad/s)², ceilings (90°)² and (2 × the initial bias 1σ)². Check the result
+    /// with [`Self::validate`] (done by [`crate::Mekf::new`]).
     #[must_use]
     pub fn from_datasheet(d: &DatasheetFigures) -> FilterConfig {
         let mut vector_sensors = [None; MAX_VECTOR_SENSORS];
@@ -249,19 +290,26 @@ impl FilterConfig {
                 },
             });
         }
+        let bias_rad_s = units::deg_per_s(d.gyro_initial_bias_deg_s);
+        let quarter_turn = 90.0 * units::DEG;
         FilterConfig {
             gyro: GyroNoise::from_datasheet(d.gyro_arw, d.gyro_rrw),
-            star_sigma_rad: units::arcsec_3sigma(d.star_arcsec_3sigma),
+            star: StarTrackerConfig {
+                dcm_body_to_tracker: d.star_dcm_body_to_tracker,
+                sigma_rad: d.star_arcsec_3sigma.map(units::arcsec_3sigma),
+            },
             vector_sensors,
             initial_sigma: InitialSigma {
                 attitude_rad: units::deg_rms(d.initial_attitude_deg),
-                bias_rad_s: units::deg_per_s(d.gyro_initial_bias_deg_s),
+                bias_rad_s,
             },
-            gate_nis: CHI2_3_999,
-            max_latency_s: 1.0,
+            gate_probability: GATE_PROBABILITY,
+            divergence_gated_in_row: 100,
+            max_latency_s: 0.75,
             max_rate_rad_s: units::deg_per_s(d.gyro_range_deg_s),
             max_dt_s: 1.0,
             p_floor: [1e-16, 1e-20],
+            p_ceiling: [quarter_turn * quarter_turn, 4.0 * bias_rad_s * bias_rad_s],
         }
     }
 
@@ -273,19 +321,18 @@ impl FilterConfig {
         if !nonneg(self.gyro.arw_rad_sqrt_s) || !nonneg(self.gyro.rrw_rad_s_sqrt_s) {
             return Err(E::GyroNoise);
         }
-        if !pos(self.star_sigma_rad) {
+        if !self.star.sigma_rad.iter().all(|s| pos(*s)) {
             return Err(E::StarSigma);
+        }
+        if !is_rotation(&self.star.dcm_body_to_tracker) {
+            return Err(E::StarMounting);
         }
         for (slot, s) in self.vector_sensors.iter().enumerate() {
             if let Some(s) = s {
                 if !pos(s.sigma_rad) {
                     return Err(E::VectorSigma { slot: slot as u8 });
                 }
-                let m = crate::math::mat3_from_rows(&s.dcm_body_to_sensor);
-                let err = (m * m.transpose() - crate::math::Mat3::identity())
-                    .abs()
-                    .max();
-                if !err.is_finite() || err > 1e-4 || m.determinant() < 0.0 {
+                if !is_rotation(&s.dcm_body_to_sensor) {
                     return Err(E::Mounting { slot: slot as u8 });
                 }
             }
@@ -293,15 +340,87 @@ impl FilterConfig {
         if !pos(self.initial_sigma.attitude_rad) || !pos(self.initial_sigma.bias_rad_s) {
             return Err(E::InitialSigma);
         }
-        if !pos(self.gate_nis) && self.gate_nis != f32::INFINITY {
+        if !(self.gate_probability > 0.0 && self.gate_probability <= 1.0)
+            || self.divergence_gated_in_row == 0
+        {
             return Err(E::Gate);
         }
         if !nonneg(self.max_latency_s) || !pos(self.max_rate_rad_s) || !pos(self.max_dt_s) {
             return Err(E::Limits);
         }
-        if !pos(self.p_floor[0]) || !pos(self.p_floor[1]) {
-            return Err(E::Floor);
+        for i in 0..2 {
+            if !pos(self.p_floor[i])
+                || !pos(self.p_ceiling[i])
+                || self.p_floor[i] >= self.p_ceiling[i]
+            {
+                return Err(E::Floor);
+            }
         }
         Ok(())
+    }
+
+    /// The χ² gate thresholds `(3 dof, 2 dof)` at [`Self::gate_probability`]
+    /// (infinite at probability 1).
+    #[must_use]
+    pub fn gate_thresholds(&self) -> (f32, f32) {
+        let p = f64::from(self.gate_probability);
+        (chi2_quantile(3, p) as f32, chi2_quantile(2, p) as f32)
+    }
+}
+
+/// True when `m` is a proper rotation to 1e-4 (orthonormal rows, det +1).
+fn is_rotation(r: &[[f32; 3]; 3]) -> bool {
+    let m = crate::math::mat3_from_rows(r);
+    let err = (m * m.transpose() - crate::math::Mat3::identity())
+        .abs()
+        .max();
+    err.is_finite() && err <= 1e-4 && m.determinant() > 0.0
+}
+
+/// The `p` quantile of the χ² distribution with 2 or 3 degrees of freedom
+/// (`None`-free: other dof return infinity; `p ≥ 1` gives infinity, `p ≤ 0` zero).
+///
+/// 2 dof: `−2 ln(1 − p)` exactly. 3 dof: Newton's method on the CDF
+/// `F(x) = erf(√(x/2)) − √(2x/π) e^{−x/2}` with density `√(x/(2π)) e^{−x/2}`
+/// (Abramowitz & Stegun 26.4.4), started from the Wilson–Hilferty approximation.
+#[must_use]
+pub fn chi2_quantile(dof: u8, p: f64) -> f64 {
+    if p.is_nan() || p <= 0.0 {
+        return 0.0;
+    }
+    if p >= 1.0 {
+        return f64::INFINITY;
+    }
+    match dof {
+        2 => -2.0 * libm::log(1.0 - p),
+        3 => {
+            // Wilson–Hilferty start: x ≈ k (1 − 2/(9k) + z √(2/(9k)))³, z from a rough
+            // inverse normal (enough for a start; Newton does the rest).
+            let t = libm::sqrt(-2.0 * libm::log(1.0 - p));
+            let z = t
+                - (2.515_517 + 0.802_853 * t + 0.010_328 * t * t)
+                    / (1.0 + 1.432_788 * t + 0.189_269 * t * t + 0.001_308 * t * t * t);
+            let c = 2.0 / 27.0;
+            let mut x = 3.0 * libm::pow(1.0 - c + z * libm::sqrt(c), 3.0);
+            if x.is_nan() || x <= 0.0 {
+                x = 1.0;
+            }
+            for _ in 0..50 {
+                let e = libm::exp(-0.5 * x);
+                let cdf = libm::erf(libm::sqrt(0.5 * x))
+                    - libm::sqrt(2.0 * x / core::f64::consts::PI) * e;
+                let pdf = libm::sqrt(x / (2.0 * core::f64::consts::PI)) * e;
+                if pdf.is_nan() || pdf <= 0.0 {
+                    break;
+                }
+                let step = (cdf - p) / pdf;
+                x = (x - step).max(0.5 * x);
+                if libm::fabs(step) < 1e-12 * x {
+                    break;
+                }
+            }
+            x
+        }
+        _ => f64::INFINITY,
     }
 }

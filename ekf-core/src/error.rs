@@ -7,8 +7,10 @@
 pub enum ConfigError {
     /// σv or σu is negative or not finite.
     GyroNoise,
-    /// The star-tracker σ is not positive and finite.
+    /// A star-tracker σ is not positive and finite.
     StarSigma,
+    /// The star-tracker mounting is not a proper rotation (orthonormal, det +1, to 1e-4).
+    StarMounting,
     /// A vector sensor's σ is not positive and finite.
     VectorSigma {
         /// The sensor slot.
@@ -21,11 +23,12 @@ pub enum ConfigError {
     },
     /// An initial 1σ is not positive and finite.
     InitialSigma,
-    /// The NIS gate is not positive (infinity turns gating off).
+    /// The gate probability is not in (0, 1], or the divergence count is zero.
     Gate,
     /// Latency, rate or step limit out of range.
     Limits,
-    /// A covariance floor is not positive and finite.
+    /// A covariance floor or ceiling is not positive and finite, or a floor is above
+    /// its ceiling.
     Floor,
 }
 
@@ -43,7 +46,7 @@ pub enum FilterError {
     ZeroLength,
     /// The gyro rate exceeds the configured maximum.
     RateOutOfRange,
-    /// The step is not positive or exceeds the configured maximum.
+    /// The sample's time stamp is not after the filter's clock.
     BadTimeStep,
     /// A per-measurement σ is not positive and finite.
     BadSigma,
@@ -61,6 +64,11 @@ pub enum FilterError {
     /// Fewer measurements than the operation needs.
     TooFewMeasurements,
     /// A computation produced a non-finite or non-positive-definite result; the
-    /// measurement set was not applied.
+    /// measurement was not applied.
     Numerical,
+    /// The residual is too large to linearise (a star solution more than ~174° or a
+    /// direction more than ~174° from its prediction).
+    Unlinearisable,
+    /// More measurements in one set than [`crate::MAX_SET`].
+    SetTooLarge,
 }

@@ -1,23 +1,73 @@
 //! The multiplicative quaternion EKF.
+//!
+//! # Error state and why it is taken in ECI axes
+//!
+//! The estimate is `q̂` (ECI → body) and `β̂`. The attitude error is the small rotation
+//! `δα` with `q = q̂ ⊗ δq(δα)`, i.e. `A(q) = A(q̂) (I − [δα×])`: a rotation about
+//! **ECI axes**; the bias error `δβ` is in body axes. This is the body-frame error of
+//! SPEC §3 (`δα_B = A(q̂) δα`) in other coordinates, so the filter is the same EKF, but
+//! its equations become cheaper (Markley & Crassidis 2014, §6.2 derive the body form):
+//!
+//! - `δα̇ = −A(q̂)ᵀ (δβ + ηv)`: the transition is `Φ = [[I, Φ₁₂], [0, I]]` with
+//!   `Φ₁₂ = −∫ A(q̂(τ))ᵀ dτ ≈ −Δt Āᵀ`, `Ā` the mean of `A(q̂)` at the two ends of the
+//!   step (error `O((|ω|Δt)²/12)` relative, 6e-6 at 10 °/s and 20 Hz), and the
+//!   process noise `Q₁₁ = (σv² Δt + σu² Δt³/3) I`, `Q₁₂ = (σu² Δt/2) Φ₁₂`,
+//!   `Q₂₂ = σu² Δt I` (isotropic noise stays isotropic under rotation). No `Φ₁₁`
+//!   rotation of the covariance is needed.
+//! - A vector sensor measuring `b = Mᵢ A(q) r` gives, rotated to ECI,
+//!   `Aᵀ(q̂) Mᵢᵀ b ≈ r + [r×] δα`: `H_α = [r×]`, projected on two axes `t₁, t₂` of the
+//!   plane perpendicular to `r` (2 degrees of freedom), and independent of `q̂`.
+//! - The star tracker's residual `2·vec(δq)/δq4` with `δq = q̂⁻¹ ⊗ q_meas` has
+//!   `H = [I 0]`.
+//!
+//! [`Mekf::estimate`] and [`Mekf::covariance`] report the body-frame figures
+//! (`A(q̂) P_αα A(q̂)ᵀ`).
+//!
+//! # Covariance updates
+//!
+//! Per measurement, `U = P Hᵀ`, `S = H U + R`, `K = U S⁻¹`, `P ← P − K S Kᵀ`, computed on
+//! the upper triangle only (rank 2 for a vector sensor, rank 3 for the star tracker).
+//! For the star tracker, whose 23″ σ meets a prior of up to 30° (a ratio of 2·10⁷, beyond
+//! f32's 1.7·10⁷), the observed block is computed as `(R S⁻¹) P_αα` and
+//! `(R S⁻¹) P_αβ` — the exact identity `I − P_αα S⁻¹ = R S⁻¹` — so nothing cancels and
+//! P stays positive definite; the textbook Joseph form `(I−KH)P(I−KH)ᵀ + KRKᵀ`, which
+//! shares that property at twice the cost, is kept in the tests as the reference.
+//!
+//! # Late measurements (exact correlation)
+//!
+//! A measurement of epoch `t_m` fused at `t_k > t_m`: with the error dynamics over the
+//! window `δx_k = Φ δx_m + w` (`Φ₁₂ = −W`, `W = ∫ A(q̂(τ))ᵀ dτ` from the gyro history
+//! integrated with the **current** bias, and `w` the process noise of the window, of
+//! covariance `Q_w`), the measurement `y = H_m δx_m + v` reads `y = H_m Φ⁻¹ (δx_k − w) + v`.
+//! Because `w` is part of `δx_k`, `Cov(δx_k, y) = (P − Q_w) Φ⁻ᵀ H_mᵀ` and
+//! `Cov(y) = H_m Φ⁻¹ (P − Q_w) Φ⁻ᵀ H_mᵀ + R`: the update is the ordinary one applied to
+//! `P̃ = P − Q_w` with `H = H_m Φ⁻¹ = [H_α, H_α W]`, and `P ← P̃⁺ + Q_w`. This is the
+//! stochastic-cloning result of Roumeliotis & Burdick (ICRA 2002) for a clone at
+//! `t_m`, without storing the clone: it is exact when no other measurement was fused
+//! inside the window (the star-only case), and otherwise over-states the correlation
+//! by the share of `Q_w` that the intervening updates removed (≤ 3 % for the
+//! magnetometer of `thesis-4` over a 0.2 s window). `Q_w` uses the closed form above
+//! with `Δt = age`.
 
 use heapless::Deque;
 
-use crate::config::{FilterConfig, MAX_VECTOR_SENSORS};
+use crate::config::FilterConfig;
 use crate::error::{ConfigError, FilterError};
 use crate::init::{WeightedPair, quest, triad};
-use crate::math::{
-    Mat3, Mat6, Mat6x3, Vec3, Vec6, cross_matrix, mat3_from_rows, normalize3, spd_inverse3,
-};
+use crate::math::{Mat3, Vec3, mat3_from_rows, normalize3, sqrt};
 use crate::propagate;
 use crate::quat::Quat;
-use crate::types::{Estimate, Health, Measurement, SensorHealth, UpdateReport};
+use crate::types::{
+    Estimate, FusionStatus, Health, MAX_SET, Measurement, Outcome, RecoveryCause, SensorId,
+    StarMeasurement, UpdateReport, VectorMeasurement,
+};
 
 /// Error-state layout, the one table every accessor uses.
 ///
 /// | index | size | quantity | units |
 /// |---|---|---|---|
-/// | [`ATT`](layout::ATT) | 3 | attitude error δα (body frame) | rad |
-/// | [`BIAS`](layout::BIAS) | 3 | gyro-bias error δβ | rad/s |
+/// | [`ATT`](layout::ATT) | 3 | attitude error δα (ECI axes inside; body axes in every output) | rad |
+/// | [`BIAS`](layout::BIAS) | 3 | gyro-bias error δβ (body axes) | rad/s |
 pub mod layout {
     /// First index of the attitude error δα.
     pub const ATT: usize = 0;
@@ -27,73 +77,96 @@ pub mod layout {
     pub const N: usize = 6;
 }
 
-/// Steps of gyro history kept for time-tagged measurements (3.2 s at 20 Hz).
-pub const HISTORY_LEN: usize = 64;
+/// Gyro samples [`Mekf`] keeps for late measurements by default (0.8 s at 20 Hz);
+/// [`Mekf::with_history`] takes another length (e.g. 64 for a 0.3 s-late star tracker
+/// over a 100 Hz gyro). Each sample costs 16 bytes.
+pub const HISTORY_LEN: usize = 16;
 
-/// Tolerance when comparing time tags with the filter clock, s.
-const TIME_EPS: f64 = 1e-6;
-
+/// One stored gyro sample: the raw rate (bias included, so the window is integrated
+/// with the bias estimate of the moment of fusion) and the step it covered.
 #[derive(Clone, Copy, Debug)]
 struct Step {
-    omega: Vec3,
-    dt: f32,
-    t_end: f64,
+    gyro: [f32; 3],
+    dt_us: u32,
+}
+
+/// The covariance in blocks: `a = P_αα` (ECI axes), `b = P_αβ`, `c = P_ββ`. `a` and `c`
+/// are kept exactly symmetric.
+#[derive(Clone, Copy, Debug)]
+struct Cov {
+    a: Mat3,
+    b: Mat3,
+    c: Mat3,
 }
 
 /// The filter state after initialisation.
 #[derive(Clone, Copy, Debug)]
 struct State {
     q: Quat,
+    /// `A(q)`, kept with `q`.
+    att: Mat3,
     bias: Vec3,
-    p: Mat6,
-    t: f64,
+    p: Cov,
+    t_us: u64,
     last_gyro: Vec3,
+    /// Tags within this many µs of the clock count as on time (a quarter step).
+    tol_us: u64,
+}
+
+/// The window between a late measurement's epoch and now.
+struct Window {
+    /// Body rotation `Δ` with `q̂(now) = Δ ⊗ q̂(t_m)`.
+    a_delta: Mat3,
+    delta: Quat,
+    /// `W = ∫ A(q̂(τ))ᵀ dτ` over the window, s.
+    w: Mat3,
+    age_s: f32,
 }
 
 /// A multiplicative quaternion extended Kalman filter (MEKF) for attitude and gyro
 /// bias, f32, fixed memory (SPEC §3).
 ///
 /// Call order: [`Mekf::new`], one of the `init_*` functions, then per gyro sample
-/// [`Mekf::propagate`] followed by [`Mekf::update`] with whatever measurements are
-/// available. Every method that takes data returns `Result`; on `Err` nothing changed.
+/// [`Mekf::propagate`] with its time stamp, and [`Mekf::update`] with whatever
+/// measurements are ready. Time is absolute, in µs ([`crate::time`]).
+///
+/// `H` is the number of gyro samples kept for late measurements ([`HISTORY_LEN`]).
 #[derive(Clone, Debug)]
-pub struct Mekf {
+pub struct Mekf<const H: usize = HISTORY_LEN> {
     cfg: FilterConfig,
-    mounts: [Mat3; MAX_VECTOR_SENSORS],
+    gate3: f32,
+    gate2: f32,
+    /// Star-tracker mounting as a quaternion: `A(q_mount) = C`.
+    q_mount: Quat,
+    /// Star-tracker noise in ECI axes is `σ² I` (isotropic tracker).
+    star_isotropic: bool,
     state: Option<State>,
-    history: Deque<Step, HISTORY_LEN>,
+    history: Deque<Step, H>,
     health: Health,
 }
 
-/// A measurement after validation, carried to the filter's epoch and in body-free form.
-#[derive(Clone, Copy)]
-enum Prepared {
-    Star {
-        q: Quat,
-        extra_var: f32,
-    },
-    Vector {
-        slot: usize,
-        b: Vec3,
-        r: Vec3,
-        sigma: f32,
-        extra_var: f32,
-    },
+impl Mekf<HISTORY_LEN> {
+    /// A filter for `cfg` keeping [`HISTORY_LEN`] gyro samples, not yet initialised.
+    pub fn new(cfg: FilterConfig) -> Result<Mekf, ConfigError> {
+        Mekf::with_history(cfg)
+    }
 }
 
-impl Mekf {
-    /// A filter for `cfg`, not yet initialised.
-    pub fn new(cfg: FilterConfig) -> Result<Mekf, ConfigError> {
+impl<const H: usize> Mekf<H> {
+    /// A filter for `cfg` keeping `H` gyro samples, not yet initialised:
+    /// `Mekf::<64>::with_history(cfg)`.
+    pub fn with_history(cfg: FilterConfig) -> Result<Mekf<H>, ConfigError> {
         cfg.validate()?;
-        let mut mounts = [Mat3::identity(); MAX_VECTOR_SENSORS];
-        for (m, s) in mounts.iter_mut().zip(cfg.vector_sensors.iter()) {
-            if let Some(s) = s {
-                *m = mat3_from_rows(&s.dcm_body_to_sensor);
-            }
-        }
-        Ok(Mekf {
+        let (gate3, gate2) = cfg.gate_thresholds();
+        let q_mount = Quat::from_attitude_matrix(&mat3_from_rows(&cfg.star.dcm_body_to_tracker))
+            .ok_or(ConfigError::StarMounting)?;
+        let s = cfg.star.sigma_rad;
+        Ok(Mekf::<H> {
             cfg,
-            mounts,
+            gate3,
+            gate2,
+            q_mount,
+            star_isotropic: s[0] == s[1] && s[1] == s[2],
             state: None,
             history: Deque::new(),
             health: Health::default(),
@@ -106,54 +179,60 @@ impl Mekf {
         &self.cfg
     }
 
+    /// The χ² gate thresholds in use: `(star tracker, 3 dof; vector sensors, 2 dof)`.
+    #[must_use]
+    pub fn gates(&self) -> (f32, f32) {
+        (self.gate3, self.gate2)
+    }
+
     /// True once an `init_*` call has succeeded.
     #[must_use]
     pub fn is_initialised(&self) -> bool {
         self.state.is_some()
     }
 
-    /// Start from a given attitude and bias at time `t_s`, with P₀ from
-    /// [`FilterConfig::initial_sigma`]. Clears the gyro history, keeps the health counts.
+    /// Start from a given attitude and bias at time `t_us`, with P₀ from
+    /// [`FilterConfig::initial_sigma`]. Clears the gyro history and any
+    /// re-initialisation request; keeps the counters.
     pub fn init(
         &mut self,
         q_eci_to_body: [f32; 4],
         gyro_bias_rad_s: [f32; 3],
-        t_s: f64,
+        t_us: u64,
     ) -> Result<(), FilterError> {
         let q = Quat::from_array(q_eci_to_body);
         let bias = Vec3::from(gyro_bias_rad_s);
-        if !q.is_finite() || !bias.iter().all(|c| c.is_finite()) || !t_s.is_finite() {
+        if !q.is_finite() || !bias.iter().all(|c| c.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        let q = q.normalized().ok_or(FilterError::ZeroLength)?;
+        let q = q.normalized().ok_or(FilterError::ZeroLength)?.canonical();
         if bias.norm() > self.cfg.max_rate_rad_s {
             return Err(FilterError::RateOutOfRange);
         }
-        let s = self.cfg.initial_sigma;
-        let mut p = Mat6::zeros();
-        for i in 0..3 {
-            p[(layout::ATT + i, layout::ATT + i)] = s.attitude_rad * s.attitude_rad;
-            p[(layout::BIAS + i, layout::BIAS + i)] = s.bias_rad_s * s.bias_rad_s;
-        }
+        let p = initial_cov(&self.cfg);
         self.state = Some(State {
-            q: q.canonical(),
+            q,
+            att: q.attitude_matrix(),
             bias,
             p,
-            t: t_s,
+            t_us,
             last_gyro: bias,
+            tol_us: 0,
         });
         self.history.clear();
-        self.health.trace_p = p.trace();
+        self.health.trace_p = trace(&p);
+        self.health.reinit_requested = false;
         Ok(())
     }
 
     /// Start from a star-tracker solution (SPEC §3: never from an assumed identity).
     pub fn init_from_star(
         &mut self,
-        m: &crate::StarMeasurement,
+        m: &StarMeasurement,
         gyro_bias_rad_s: [f32; 3],
     ) -> Result<(), FilterError> {
-        self.init(m.q_eci_to_body, gyro_bias_rad_s, m.t_s)
+        let q = self.star_body(m)?;
+        self.init(q.to_array(), gyro_bias_rad_s, m.t_us)
     }
 
     /// Start from two or more simultaneous vector measurements: TRIAD for two (the
@@ -161,26 +240,22 @@ impl Mekf {
     /// weighted by `1/σ²` for more. The filter time becomes the first one's time tag.
     pub fn init_from_vectors(
         &mut self,
-        ms: &[crate::VectorMeasurement],
+        ms: &[VectorMeasurement],
         gyro_bias_rad_s: [f32; 3],
     ) -> Result<(), FilterError> {
-        const MAX: usize = 8;
         if ms.len() < 2 {
             return Err(FilterError::TooFewMeasurements);
         }
-        let mut pairs: heapless::Vec<WeightedPair, MAX> = heapless::Vec::new();
-        for m in ms.iter().take(MAX) {
-            let (slot, cfg) = self.sensor(m.slot)?;
-            let b_s = finite3(&m.dir_sensor)?;
-            let r = finite3(&m.ref_eci)?;
-            let b =
-                self.mounts[slot].transpose() * normalize3(&b_s).ok_or(FilterError::ZeroLength)?;
-            let r = normalize3(&r).ok_or(FilterError::ZeroLength)?;
-            // Capacity is MAX and at most MAX are taken.
+        let mut pairs: heapless::Vec<WeightedPair, MAX_SET> = heapless::Vec::new();
+        for m in ms.iter().take(MAX_SET) {
+            let (mount, sigma) = self.sensor(m.slot)?;
+            let b_s = normalize3(&finite3(&m.dir_sensor)?).ok_or(FilterError::ZeroLength)?;
+            let r = normalize3(&finite3(&m.ref_eci)?).ok_or(FilterError::ZeroLength)?;
+            // Capacity is MAX_SET and at most MAX_SET are taken.
             let _ = pairs.push(WeightedPair {
-                b,
+                b: mounted_to_body(mount, &b_s),
                 r,
-                weight: 1.0 / (cfg.sigma_rad * cfg.sigma_rad),
+                weight: 1.0 / (sigma * sigma),
             });
         }
         let q = if pairs.len() == 2 {
@@ -188,205 +263,217 @@ impl Mekf {
         } else {
             quest(&pairs)?
         };
-        let t = ms[0].t_s;
-        if !t.is_finite() {
-            return Err(FilterError::NonFinite);
-        }
-        self.init(q.to_array(), gyro_bias_rad_s, t)
+        self.init(q.to_array(), gyro_bias_rad_s, ms[0].t_us)
     }
 
-    /// Propagate over `dt_s` with the gyro sample `gyro_rad_s` (body frame, rad/s,
-    /// bias included): quaternion, covariance and clock (thesis eq. 4.9–4.16).
-    pub fn propagate(&mut self, gyro_rad_s: [f32; 3], dt_s: f32) -> Result<(), FilterError> {
-        let st = self.state.as_ref().ok_or(FilterError::NotInitialised)?;
-        let gyro = finite3(&gyro_rad_s)?;
-        if !dt_s.is_finite() {
-            return Err(FilterError::NonFinite);
+    /// Clear [`Health::reinit_requested`] without re-initialising (the application
+    /// judged the estimate good enough to keep).
+    pub fn clear_reinit_request(&mut self) {
+        self.health.reinit_requested = false;
+    }
+
+    /// Propagate to the sample's time stamp `t_us` with the gyro sample `gyro_rad_s`
+    /// (body frame, rad/s, bias included), held over `(t_prev, t_us]`: quaternion,
+    /// covariance and clock (thesis eq. 4.9–4.16 in the ECI-axis error form above).
+    ///
+    /// A refused sample (`Err`) changes nothing but [`Health::refused_samples`]; the
+    /// next good sample covers the whole interval since the last accepted one. A gap
+    /// longer than [`FilterConfig::max_dt_s`] is not integrated: the clock jumps to
+    /// `t_us` and the recovery path runs ([`RecoveryCause::TimeGap`]).
+    pub fn propagate(&mut self, gyro_rad_s: [f32; 3], t_us: u64) -> Result<(), FilterError> {
+        let Some(st) = self.state.as_mut() else {
+            return Err(FilterError::NotInitialised);
+        };
+        let verdict = if !gyro_rad_s.iter().all(|c| c.is_finite()) {
+            Err(FilterError::NonFinite)
+        } else if gyro_rad_s
+            .iter()
+            .any(|c| libm::fabsf(*c) > self.cfg.max_rate_rad_s)
+        {
+            Err(FilterError::RateOutOfRange)
+        } else if t_us <= st.t_us {
+            Err(FilterError::BadTimeStep)
+        } else {
+            Ok(t_us - st.t_us)
+        };
+        let dt_us = match verdict {
+            Ok(d) => d,
+            Err(e) => {
+                self.health.refused_samples = self.health.refused_samples.wrapping_add(1);
+                return Err(e);
+            }
+        };
+        let gyro = Vec3::from(gyro_rad_s);
+        let max_dt_us = (f64::from(self.cfg.max_dt_s) * 1e6) as u64;
+        if dt_us > max_dt_us {
+            st.t_us = t_us;
+            st.last_gyro = gyro;
+            self.history.clear();
+            recover(st, &self.cfg, &mut self.health, RecoveryCause::TimeGap);
+            return Ok(());
         }
-        if !(dt_s > 0.0 && dt_s <= self.cfg.max_dt_s) {
-            return Err(FilterError::BadTimeStep);
-        }
-        if gyro.amax() > self.cfg.max_rate_rad_s {
-            return Err(FilterError::RateOutOfRange);
-        }
+        let dt = dt_us as f32 * 1e-6;
         let omega = gyro - st.bias;
-        let (phi11, phi12) = propagate::transition(&omega, dt_s);
+        let dq = propagate::increment(&omega, dt);
+        let q1 = renormalise(&dq.mul(&st.q));
+        let a1 = q1.attitude_matrix();
+        // F = Δt Āᵀ = −Φ₁₂.
+        let half = 0.5 * dt;
+        let f = Mat3::from_fn(|i, j| half * (st.att[(j, i)] + a1[(j, i)]));
         let g = self.cfg.gyro;
-        let qd = propagate::process_noise(g.arw_rad_sqrt_s, g.rrw_rad_s_sqrt_s, dt_s);
-        let mut p = propagate::covariance(&st.p, &phi11, &phi12, qd);
-        let q = propagate::increment(&omega, dt_s)
-            .mul(&st.q)
-            .normalized()
-            .ok_or(FilterError::Numerical)?;
-        let floors = condition(&mut p, &self.cfg.p_floor);
-        if !p.iter().all(|c| c.is_finite()) {
-            return Err(FilterError::Numerical);
-        }
-        let t = st.t + f64::from(dt_s);
+        let (sv2, su2) = (
+            g.arw_rad_sqrt_s * g.arw_rad_sqrt_s,
+            g.rrw_rad_s_sqrt_s * g.rrw_rad_s_sqrt_s,
+        );
+        let q11 = sv2 * dt + su2 * dt * dt * dt / 3.0;
+        let q22 = su2 * dt;
+        let k12 = 0.5 * su2 * dt;
+        propagate_cov(&mut st.p, &f, q11, k12, q22);
+        self.health.ceilings_applied += ceiling(&mut st.p, &self.cfg.p_ceiling);
+        st.q = q1.canonical();
+        st.att = a1;
+        st.t_us = t_us;
+        st.last_gyro = gyro;
+        st.tol_us = dt_us / 4;
         if self.history.is_full() {
             self.history.pop_front();
         }
         // Not full after the pop above.
         let _ = self.history.push_back(Step {
-            omega,
-            dt: dt_s,
-            t_end: t,
+            gyro: gyro_rad_s,
+            dt_us: u32::try_from(dt_us).unwrap_or(u32::MAX),
         });
-        self.state = Some(State {
-            q: q.canonical(),
-            bias: st.bias,
-            p,
-            t,
-            last_gyro: gyro,
-        });
-        self.health.floors_applied += floors;
         self.health.propagations = self.health.propagations.wrapping_add(1);
-        self.health.trace_p = p.trace();
+        self.health.trace_p = trace(&st.p);
+        if !self.health.trace_p.is_finite() {
+            recover(st, &self.cfg, &mut self.health, RecoveryCause::NonFinite);
+        }
         Ok(())
     }
 
-    /// Apply a set of measurements by Murrell's sequential method (thesis §V.C): each
-    /// measurement in turn with its own 3×6 `H` and 3×3 `R`, accumulating the error
-    /// state `δx`, then one reset. Measurements time-tagged earlier than the filter
-    /// clock (up to [`FilterConfig::max_latency_s`]) are first carried forward to it.
+    /// Fuse a set of measurements (Murrell's sequential method, thesis §V.C): each
+    /// measurement on its own — validated, gated and fused or refused independently of
+    /// the others — with the error-state correction `δx` accumulated over the set and
+    /// one reset at its end (`q ← q ⊗ δq(δα)`, `β ← β + δβ`).
     ///
-    /// Per measurement (residual `ν₀`, attitude block `H_α` of `H = [H_α 0]`):
+    /// Per measurement, as PX4's EKF2 lays a fusion out: innovation
+    /// `innov = ν₀ − H δx`, innovation covariance `S = H P Hᵀ + R`, NIS `innovᵀ S⁻¹ innov`
+    /// and test ratio `NIS / gate` (χ²(3) for the star tracker, χ²(2) for a vector
+    /// sensor, at [`FilterConfig::gate_probability`]), gain `K = P Hᵀ S⁻¹`,
+    /// covariance update (module docs), status record. The residuals `ν₀`:
     ///
-    /// - star tracker: `ν₀ = 2·vec(δq)/δq4` with `δq = q_meas ⊗ q̂⁻¹` (to first order the
-    ///   SPEC's `2·vec(δq)`; this form is the one the reset undoes exactly, so a 30°
-    ///   initial error is removed in one update instead of leaving ~1° behind),
-    ///   `H_α = I`;
-    /// - vector sensor `i`: predicted `ĥ = Mᵢ A(q̂) r`, measured `b` (sensor frame, unit),
-    ///   `H_α = Mᵢ [A(q̂) r ×]` (SPEC §3) and `ν₀ = 2 (b − ĥ (ĥ·b))/(1 + ĥ·b)`: the
-    ///   tangent-plane residual at `ĥ`, of length `2 tan(angle/2)` — first-order equal to
-    ///   `b − ĥ`, without the second-order component along `ĥ` that `H` cannot explain,
-    ///   and the rotation the reset applies exactly. `R = (σ² + (½ tr P_αα)²) I`: the
-    ///   second term bounds the linearisation error `½|δα|²`, so from a large initial
-    ///   error the first updates do not collapse P around a wrong attitude (and, with it,
-    ///   make the rotation about the line of sight look observable); once the attitude
-    ///   is known to a degree it is below 0.1 % of a 0.24° sensor's variance.
+    /// - star tracker: `2·vec(δq)/δq4`, `δq = q̂⁻¹ ⊗ q_C⁻¹ ⊗ q_meas` (the Gibbs form, which
+    ///   the reset undoes exactly at any angle, so a 30° error goes in one update),
+    ///   `H = [I 0]`, `R = (C A(q̂))ᵀ diag(σ²) (C A(q̂))` — the tracker's per-axis noise
+    ///   in ECI axes;
+    /// - vector sensor `i`: `b_I = A(q̂)ᵀ Mᵢᵀ b` and `ν = 2 (b_I − r c)/(1 + c)`,
+    ///   `c = r·b_I` (the tangent-plane residual of length `2 tan(angle/2)`), projected
+    ///   on `t₁ = r × e_k` and `t₂ = r × t₁` (`e_k` the axis least aligned with `r`; both
+    ///   of length `L = √(1 − r_k²)`), `H_α` rows `tⱼ × r`, `R = (σ² + (½ tr P_αα)²) L² I`:
+    ///   the second term bounds the linearisation error `½|δα|²`, so a poorly known
+    ///   attitude does not collapse P around a wrong answer.
     ///
-    /// Then `innov = ν₀ − H δx`, `S = H P Hᵀ + R`, NIS `= innovᵀ S⁻¹ innov` against the
-    /// gate, `K = P Hᵀ S⁻¹`, `δx ← δx + K innov`, `P ← (I − KH) P (I − KH)ᵀ + K R Kᵀ`.
+    /// Late measurements (older than a quarter step, up to
+    /// [`FilterConfig::max_latency_s`]) are fused at their epoch with their exact
+    /// correlation to the current state (module docs).
     ///
-    /// Either the whole set is checked and applied, or an error is returned and nothing
-    /// changes. A measurement whose NIS exceeds the gate is counted, not applied.
+    /// `Err` only for an uninitialised filter or a set of more than [`MAX_SET`]; every
+    /// other problem is a per-measurement [`Outcome`]. A numerical failure takes the
+    /// recovery path (covariance reset, [`Health::reinit_requested`]); so do
+    /// [`FilterConfig::divergence_gated_in_row`] sets in a row in which every
+    /// measurement was gated.
     pub fn update(&mut self, set: &[Measurement]) -> Result<UpdateReport, FilterError> {
-        let st = *self.state.as_ref().ok_or(FilterError::NotInitialised)?;
-        // Validate everything before touching the state.
-        for m in set {
-            self.prepare(&st, m)?;
+        if self.state.is_none() {
+            return Err(FilterError::NotInitialised);
         }
-
-        let a_hat = st.q.attitude_matrix();
-        let mut p = st.p;
-        let mut dx = Vec6::zeros();
-        let mut health = self.health;
+        if set.len() > MAX_SET {
+            return Err(FilterError::SetTooLarge);
+        }
         let mut report = UpdateReport::default();
+        let mut dx = [0.0f32; 6];
+        let mut any = false;
+        let mut last_gated = None;
         for m in set {
-            let (prepared, age) = self.prepare(&st, m)?;
-            // Innovation y − h(x̂) and the attitude block of H (H = [h_att 0]).
-            let (innov0, h_att, r_var, sh) = match prepared {
-                Prepared::Star { q, extra_var } => (
-                    // A residual beyond ~174° cannot be linearised: NaN fails the gate.
-                    q.gibbs_error_from(&st.q).unwrap_or(Vec3::repeat(f32::NAN)),
-                    Mat3::identity(),
-                    self.cfg.star_sigma_rad * self.cfg.star_sigma_rad + extra_var,
-                    &mut health.star,
-                ),
-                Prepared::Vector {
-                    slot,
-                    b,
-                    r,
-                    sigma,
-                    extra_var,
-                } => {
-                    let m_i = self.mounts[slot];
-                    let ar = a_hat * r;
-                    // Second-order term of h(δα) = A(δα) ĥ, of size ½|δα|², whose
-                    // variance is bounded by (½ tr P_αα)²: large while the attitude is
-                    // poorly known, negligible once it is (0.1 % of a 0.24° sensor's
-                    // variance at 1° 1σ).
-                    let p_att = p.fixed_view::<3, 3>(layout::ATT, layout::ATT).trace();
-                    let linearisation_var = 0.25 * p_att * p_att;
-                    (
-                        tangent_residual(&b, &(m_i * ar)),
-                        m_i * cross_matrix(&ar),
-                        sigma * sigma + extra_var + linearisation_var,
-                        &mut health.vector[slot],
-                    )
-                }
+            let sensor = m.sensor();
+            let fused = match m {
+                Measurement::Star(s) => self.fuse_star(s, &mut dx, any),
+                Measurement::Vector(v) => self.fuse_vector(v, &mut dx, any),
             };
-            // A measurement taken `age` seconds ago observes the attitude error of
-            // then, δα(t) ≈ δα(now) + δβ·age (δα̇ = −δβ − [ω×]δα), so its bias block is
-            // H_β = H_α·age; zero for a current measurement.
-            let h_bias = h_att * age;
-            let innov = innov0
-                - h_att * dx.fixed_rows::<3>(layout::ATT)
-                - h_bias * dx.fixed_rows::<3>(layout::BIAS);
-            // P Hᵀ (6×3) and S = H P Hᵀ + R.
-            let pht: Mat6x3 = p.fixed_view::<6, 3>(0, layout::ATT) * h_att.transpose()
-                + p.fixed_view::<6, 3>(0, layout::BIAS) * h_bias.transpose();
-            let innov_cov = h_att * pht.fixed_rows::<3>(layout::ATT)
-                + h_bias * pht.fixed_rows::<3>(layout::BIAS)
-                + Mat3::identity() * r_var;
-            let innov_cov = (innov_cov + innov_cov.transpose()) * 0.5;
-            let s_inv = spd_inverse3(&innov_cov).ok_or(FilterError::Numerical)?;
-            let nis = (innov.transpose() * s_inv * innov)[(0, 0)];
-            sh.last_nis = nis;
-            // NaN (an unlinearisable residual) fails this test too.
-            if nis.is_nan() || nis > self.cfg.gate_nis {
-                sh.gated = sh.gated.wrapping_add(1);
-                report.gated = report.gated.saturating_add(1);
-                continue;
+            let status = match fused {
+                Ok(s) => s,
+                Err(e) => FusionStatus::invalid(sensor, e),
+            };
+            let mut recovery = None;
+            match status.outcome {
+                Outcome::Fused { .. } => {
+                    any = true;
+                    if let Some(st) = self.state.as_mut()
+                        && let Err(cause) =
+                            condition(&mut st.p, &self.cfg.p_floor, &mut self.health)
+                    {
+                        recovery = Some(cause);
+                    }
+                }
+                Outcome::Invalid(FilterError::Numerical) => {
+                    recovery = Some(RecoveryCause::NotPositiveDefinite);
+                }
+                _ => {}
             }
-            let k = pht * s_inv;
-            dx += k * innov;
-            // Joseph form (I−KH)P(I−KH)ᵀ + KRKᵀ with R = r·I. Kept unexpanded: when a
-            // precise sensor meets a large prior (30° against 23″) the expanded form
-            // P − KHP − … cancels below f32 resolution, while (I−KH) → 0 here still
-            // leaves the correct K R Kᵀ.
-            let mut ikh = Mat6::identity();
-            let kh_att = k * h_att;
-            let kh_bias = k * h_bias;
-            for i in 0..layout::N {
-                for j in 0..3 {
-                    ikh[(i, layout::ATT + j)] -= kh_att[(i, j)];
-                    ikh[(i, layout::BIAS + j)] -= kh_bias[(i, j)];
+            if let Some(h) = self.health.sensor_mut(sensor) {
+                match status.outcome {
+                    Outcome::Fused { test_ratio } => {
+                        h.fused = h.fused.wrapping_add(1);
+                        h.gated_in_row = 0;
+                        h.last_test_ratio = test_ratio;
+                        h.last_nis = status.nis;
+                    }
+                    Outcome::Gated { test_ratio } => {
+                        h.gated = h.gated.wrapping_add(1);
+                        h.gated_in_row = h.gated_in_row.saturating_add(1);
+                        h.last_test_ratio = test_ratio;
+                        h.last_nis = status.nis;
+                        last_gated = Some(sensor);
+                    }
+                    Outcome::Invalid(_) => h.invalid = h.invalid.wrapping_add(1),
                 }
             }
-            p = ikh * p * ikh.transpose() + k * k.transpose() * r_var;
-            sh.used = sh.used.wrapping_add(1);
-            report.used = report.used.saturating_add(1);
+            if let (Some(cause), Some(st)) = (recovery, self.state.as_mut()) {
+                // Corrections computed with the failed covariance are dropped.
+                dx = [0.0; 6];
+                any = false;
+                recover(st, &self.cfg, &mut self.health, cause);
+            }
+            report.push(status);
         }
-        if report.used == 0 {
-            self.health = health;
-            return Ok(report);
+        if let Some(st) = self.state.as_mut() {
+            if any {
+                reset(st, &dx);
+                if st.q.is_finite() && st.bias.iter().all(|c| c.is_finite()) {
+                    self.health.resets = self.health.resets.wrapping_add(1);
+                } else {
+                    // Unreachable with finite P and innovations; kept so no input can
+                    // leave a NaN state.
+                    recover(st, &self.cfg, &mut self.health, RecoveryCause::NonFinite);
+                }
+            }
+            // Divergence: sets in a row in which measurements came and every one was
+            // gated — the estimate has left all of its sensors.
+            if report.fused > 0 {
+                self.health.gated_sets_in_row = 0;
+            } else if let Some(sensor) = last_gated {
+                self.health.gated_sets_in_row = self.health.gated_sets_in_row.saturating_add(1);
+                if self.health.gated_sets_in_row >= self.cfg.divergence_gated_in_row {
+                    self.health.gated_sets_in_row = 0;
+                    recover(
+                        st,
+                        &self.cfg,
+                        &mut self.health,
+                        RecoveryCause::Divergence(sensor),
+                    );
+                }
+            }
+            self.health.trace_p = trace(&st.p);
         }
-        health.floors_applied += condition(&mut p, &self.cfg.p_floor);
-        // Reset: q ← normalise(q + ½ Ξ(q) δα), β ← β + δβ.
-        let da: Vec3 = dx.fixed_rows::<3>(layout::ATT).into_owned();
-        let db: Vec3 = dx.fixed_rows::<3>(layout::BIAS).into_owned();
-        let dq = st.q.xi_mul(&da);
-        let q = Quat {
-            v: st.q.v + dq.v * 0.5,
-            w: st.q.w + dq.w * 0.5,
-        }
-        .normalized()
-        .ok_or(FilterError::Numerical)?;
-        let bias = st.bias + db;
-        if !p.iter().all(|c| c.is_finite()) || !bias.iter().all(|c| c.is_finite()) {
-            return Err(FilterError::Numerical);
-        }
-        health.resets = health.resets.wrapping_add(1);
-        health.trace_p = p.trace();
-        self.health = health;
-        self.state = Some(State {
-            q: q.canonical(),
-            bias,
-            p,
-            ..st
-        });
         Ok(report)
     }
 
@@ -394,12 +481,14 @@ impl Mekf {
     #[must_use]
     pub fn estimate(&self) -> Option<Estimate> {
         let st = self.state.as_ref()?;
+        let pb = body_att_cov(st);
         let mut sigma = [0.0; 6];
-        for (i, s) in sigma.iter_mut().enumerate() {
-            *s = libm::sqrtf(st.p[(i, i)]);
+        for i in 0..3 {
+            sigma[i] = sqrt(pb[(i, i)]);
+            sigma[3 + i] = sqrt(st.p.c[(i, i)]);
         }
         Some(Estimate {
-            t_s: st.t,
+            t_us: st.t_us,
             q_eci_to_body: st.q.to_array(),
             gyro_bias_rad_s: st.bias.into(),
             rate_rad_s: (st.last_gyro - st.bias).into(),
@@ -407,15 +496,20 @@ impl Mekf {
         })
     }
 
-    /// The error-state covariance P (rows/columns as in [`layout`]), or `None` before
-    /// initialisation.
+    /// The error-state covariance P with the attitude error in body axes (rows and
+    /// columns as in [`layout`]), or `None` before initialisation.
     #[must_use]
     pub fn covariance(&self) -> Option<[[f32; 6]; 6]> {
         let st = self.state.as_ref()?;
+        let a = body_att_cov(st);
+        let b = st.att * st.p.b;
         let mut out = [[0.0; 6]; 6];
-        for (i, row) in out.iter_mut().enumerate() {
-            for (j, c) in row.iter_mut().enumerate() {
-                *c = st.p[(i, j)];
+        for i in 0..3 {
+            for j in 0..3 {
+                out[i][j] = a[(i, j)];
+                out[i][3 + j] = b[(i, j)];
+                out[3 + j][i] = b[(i, j)];
+                out[3 + i][3 + j] = st.p.c[(i, j)];
             }
         }
         Some(out)
@@ -427,124 +521,629 @@ impl Mekf {
         &self.health
     }
 
-    fn sensor(&self, slot: u8) -> Result<(usize, crate::VectorSensorConfig), FilterError> {
-        let i = usize::from(slot);
-        match self.cfg.vector_sensors.get(i) {
-            Some(Some(c)) => Ok((i, *c)),
+    /// True when a recovery asked for re-initialisation ([`Health::reinit_requested`]).
+    #[must_use]
+    pub fn reinit_requested(&self) -> bool {
+        self.health.reinit_requested
+    }
+
+    fn sensor(&self, slot: u8) -> Result<(&[[f32; 3]; 3], f32), FilterError> {
+        match self.cfg.vector_sensors.get(usize::from(slot)) {
+            Some(Some(c)) => Ok((&c.dcm_body_to_sensor, c.sigma_rad)),
             _ => Err(FilterError::UnknownSensor { slot }),
         }
     }
 
-    /// Check a measurement and carry it forward to the filter epoch; also returns its
-    /// age (s, 0 when current).
-    fn prepare(&self, st: &State, m: &Measurement) -> Result<(Prepared, f32), FilterError> {
-        let t = m.t_s();
-        if !t.is_finite() {
+    /// The star solution as ECI → body.
+    fn star_body(&self, m: &StarMeasurement) -> Result<Quat, FilterError> {
+        let q = Quat::from_array(m.q_eci_to_tracker);
+        if !q.is_finite() {
             return Err(FilterError::NonFinite);
         }
-        let age = st.t - t;
-        if age < -TIME_EPS {
-            return Err(FilterError::FromTheFuture);
-        }
-        if age > f64::from(self.cfg.max_latency_s) + TIME_EPS {
-            return Err(FilterError::TooOld);
-        }
-        // Gyro-integrated rotation from the measurement epoch to now, and the angle
-        // random walk accumulated over it (σv² · age per axis), added to R.
-        let (delta, extra_var, age_s) = if age > TIME_EPS {
-            let arw = self.cfg.gyro.arw_rad_sqrt_s;
-            (
-                self.rotation_since(st, t)?,
-                arw * arw * age as f32,
-                age as f32,
-            )
-        } else {
-            (Quat::IDENTITY, 0.0, 0.0)
-        };
-        match m {
-            Measurement::Star(s) => {
-                let q = Quat::from_array(s.q_eci_to_body);
-                if !q.is_finite() {
-                    return Err(FilterError::NonFinite);
-                }
-                let q = q.normalized().ok_or(FilterError::ZeroLength)?;
-                Ok((
-                    Prepared::Star {
-                        q: delta.mul(&q),
-                        extra_var,
-                    },
-                    age_s,
-                ))
-            }
-            Measurement::Vector(v) => {
-                let (slot, cfg) = self.sensor(v.slot)?;
-                let sigma = match v.sigma_rad {
-                    None => cfg.sigma_rad,
-                    Some(s) if s.is_finite() && s > 0.0 => s,
-                    Some(_) => return Err(FilterError::BadSigma),
-                };
-                let b = normalize3(&finite3(&v.dir_sensor)?).ok_or(FilterError::ZeroLength)?;
-                let r = normalize3(&finite3(&v.ref_eci)?).ok_or(FilterError::ZeroLength)?;
-                let b = if age > TIME_EPS {
-                    let m_i = self.mounts[slot];
-                    m_i * (delta.attitude_matrix() * (m_i.transpose() * b))
-                } else {
-                    b
-                };
-                Ok((
-                    Prepared::Vector {
-                        slot,
-                        b,
-                        r,
-                        sigma,
-                        extra_var,
-                    },
-                    age_s,
-                ))
-            }
-        }
+        let q = q.normalized().ok_or(FilterError::ZeroLength)?;
+        Ok(self.q_mount.inverse().mul(&q))
     }
 
-    /// `Δ` with `q(now) = Δ ⊗ q(t)`, composed from the stored gyro steps (the step
-    /// that contains `t` contributes the part after `t`).
-    fn rotation_since(&self, st: &State, t: f64) -> Result<Quat, FilterError> {
+    /// `None` when `t_us` is on time; the window to it when it is late.
+    fn window(&self, st: &State, t_us: u64) -> Result<Option<Window>, FilterError> {
+        if t_us > st.t_us.saturating_add(st.tol_us) {
+            return Err(FilterError::FromTheFuture);
+        }
+        let age_us = st.t_us.saturating_sub(t_us);
+        if age_us <= st.tol_us {
+            return Ok(None);
+        }
+        if age_us as f32 * 1e-6 > self.cfg.max_latency_s {
+            return Err(FilterError::TooOld);
+        }
+        let mut remaining = age_us;
         let mut delta = Quat::IDENTITY;
+        let mut a_end = Mat3::identity();
+        let mut v = Mat3::zeros();
         for step in self.history.iter().rev() {
-            let t_start = step.t_end - f64::from(step.dt);
-            if step.t_end <= t + TIME_EPS {
-                return Ok(delta);
+            if remaining == 0 {
+                break;
             }
-            let span = if t_start >= t {
-                step.dt
-            } else {
-                (step.t_end - t) as f32
+            let span_us = u64::from(step.dt_us).min(remaining);
+            let span = span_us as f32 * 1e-6;
+            let omega = Vec3::from(step.gyro) - st.bias;
+            delta = delta.mul(&propagate::increment(&omega, span));
+            let a_start = delta.attitude_matrix();
+            v += (a_end + a_start) * (0.5 * span);
+            a_end = a_start;
+            remaining -= span_us;
+        }
+        if remaining > 0 {
+            return Err(FilterError::TooOld);
+        }
+        Ok(Some(Window {
+            a_delta: a_end,
+            delta,
+            w: st.att.transpose() * v,
+            age_s: age_us as f32 * 1e-6,
+        }))
+    }
+
+    fn fuse_star(
+        &mut self,
+        m: &StarMeasurement,
+        dx: &mut [f32; 6],
+        dx_nonzero: bool,
+    ) -> Result<FusionStatus, FilterError> {
+        let st = self.state.as_ref().ok_or(FilterError::NotInitialised)?;
+        let q_b = self.star_body(m)?;
+        let win = self.window(st, m.t_us)?;
+        let q_b = match &win {
+            Some(w) => w.delta.mul(&q_b),
+            None => q_b,
+        };
+        // δq = q̂⁻¹ ⊗ q_meas (ECI-axis error); Gibbs residual.
+        let d = st.q.inverse().mul(&q_b).canonical();
+        if d.w < 0.05 {
+            return Err(FilterError::Unlinearisable);
+        }
+        let nu0 = d.v * (2.0 / d.w);
+        // R in ECI axes.
+        let s = self.cfg.star.sigma_rad;
+        let r = if self.star_isotropic {
+            Mat3::identity() * (s[0] * s[0])
+        } else {
+            // Tracker attitude at the epoch: C A(q̂_m), A(q̂_m) = A(Δ)ᵀ A(q̂).
+            let c = mat3_from_rows(&self.cfg.star.dcm_body_to_tracker);
+            let a_m = match &win {
+                Some(w) => w.a_delta.transpose() * st.att,
+                None => st.att,
             };
-            delta = delta.mul(&propagate::increment(&step.omega, span));
-            if t_start <= t + TIME_EPS {
-                return Ok(delta);
+            let g = c * a_m;
+            sym_from_fn(|i, j| (0..3).map(|k| g[(k, i)] * s[k] * s[k] * g[(k, j)]).sum())
+        };
+        let hb = win.as_ref().map(|w| w.w);
+        let mut innov = nu0;
+        if dx_nonzero {
+            let (da, db) = split(dx);
+            innov -= da;
+            if let Some(hb) = &hb {
+                innov -= hb * db;
             }
         }
-        // History exhausted: fine only if it reaches back to the measurement.
-        match self.history.front() {
-            Some(first) if first.t_end - f64::from(first.dt) <= t + TIME_EPS => Ok(delta),
-            None if st.t - t <= TIME_EPS => Ok(delta),
-            _ => Err(FilterError::TooOld),
+        let gate = self.gate3;
+        let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
+        let (p, q_w) = windowed(&st.p, &win, &self.cfg);
+        let out = star_kernel(p, hb.as_ref(), &r, &innov, gate)?;
+        let age_s = win.as_ref().map_or(0.0, |w| w.age_s);
+        let mut status = FusionStatus {
+            sensor: SensorId::Star,
+            outcome: Outcome::Gated {
+                test_ratio: out.nis / gate,
+            },
+            dof: 3,
+            innov: innov.into(),
+            innov_var: out.s_diag,
+            nis: out.nis,
+            age_s,
+        };
+        if let Some((p_new, corr)) = out.fused {
+            st.p = unwindowed(p_new, &q_w);
+            for (x, c) in dx.iter_mut().zip(corr.iter()) {
+                *x += c;
+            }
+            status.outcome = Outcome::Fused {
+                test_ratio: out.nis / gate,
+            };
+        }
+        Ok(status)
+    }
+
+    fn fuse_vector(
+        &mut self,
+        m: &VectorMeasurement,
+        dx: &mut [f32; 6],
+        dx_nonzero: bool,
+    ) -> Result<FusionStatus, FilterError> {
+        let st = self.state.as_ref().ok_or(FilterError::NotInitialised)?;
+        let (mount, sigma_cfg) = self.sensor(m.slot)?;
+        let sigma = match m.sigma_rad {
+            None => sigma_cfg,
+            Some(s) if s.is_finite() && s > 0.0 => s,
+            Some(_) => return Err(FilterError::BadSigma),
+        };
+        let b_s = normalize3(&finite3(&m.dir_sensor)?).ok_or(FilterError::ZeroLength)?;
+        let r = normalize3(&finite3(&m.ref_eci)?).ok_or(FilterError::ZeroLength)?;
+        let win = self.window(st, m.t_us)?;
+        let b_body = mounted_to_body(mount, &b_s);
+        let b_body = match &win {
+            Some(w) => w.a_delta * b_body,
+            None => b_body,
+        };
+        let b_i = st.att.transpose() * b_body;
+        let c = r.dot(&b_i);
+        if c < -0.995 {
+            return Err(FilterError::Unlinearisable);
+        }
+        let nu = (b_i - r * c) * (2.0 / (1.0 + c));
+        // Tangent basis t₁ = r × e_k, t₂ = r × t₁, both of length L.
+        let k = if libm::fabsf(r.x) <= libm::fabsf(r.y) && libm::fabsf(r.x) <= libm::fabsf(r.z) {
+            0
+        } else if libm::fabsf(r.y) <= libm::fabsf(r.z) {
+            1
+        } else {
+            2
+        };
+        let mut e = Vec3::zeros();
+        e[k] = 1.0;
+        let t1 = r.cross(&e);
+        let t2 = r.cross(&t1);
+        let l2 = 1.0 - r[k] * r[k];
+        // H rows: t₁ × r = e − r r_k, t₂ × r = t₁.
+        let h = [e - r * r[k], t1];
+        let hb = win
+            .as_ref()
+            .map(|w| [w.w.transpose() * h[0], w.w.transpose() * h[1]]);
+        let mut innov = [t1.dot(&nu), t2.dot(&nu)];
+        if dx_nonzero {
+            let (da, db) = split(dx);
+            for j in 0..2 {
+                innov[j] -= h[j].dot(&da);
+                if let Some(hb) = &hb {
+                    innov[j] -= hb[j].dot(&db);
+                }
+            }
+        }
+        let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
+        let tr = st.p.a[(0, 0)] + st.p.a[(1, 1)] + st.p.a[(2, 2)];
+        let lin = 0.25 * tr * tr;
+        let r_var = (sigma * sigma + lin) * l2;
+        let gate = self.gate2;
+        let (p, q_w) = windowed(&st.p, &win, &self.cfg);
+        let out = vector_kernel(p, &h, hb.as_ref(), r_var, &innov, gate)?;
+        let inv_l = 1.0 / sqrt(l2);
+        let mut status = FusionStatus {
+            sensor: SensorId::Vector(m.slot),
+            outcome: Outcome::Gated {
+                test_ratio: out.nis / gate,
+            },
+            dof: 2,
+            innov: [innov[0] * inv_l, innov[1] * inv_l, 0.0],
+            innov_var: [
+                out.s_diag[0] * inv_l * inv_l,
+                out.s_diag[1] * inv_l * inv_l,
+                0.0,
+            ],
+            nis: out.nis,
+            age_s: win.as_ref().map_or(0.0, |w| w.age_s),
+        };
+        if let Some((p_new, corr)) = out.fused {
+            st.p = unwindowed(p_new, &q_w);
+            for (x, c) in dx.iter_mut().zip(corr.iter()) {
+                *x += c;
+            }
+            status.outcome = Outcome::Fused {
+                test_ratio: out.nis / gate,
+            };
+        }
+        Ok(status)
+    }
+}
+
+/// What a fusion kernel found: NIS, diag S, and — when the gate passed — the new
+/// covariance and the state correction.
+struct KernelOut {
+    nis: f32,
+    s_diag: [f32; 3],
+    fused: Option<(Cov, [f32; 6])>,
+}
+
+/// The star-tracker update, `H = [I, H_β]`, on the (windowed) covariance `p`.
+///
+/// In the coordinates `z = [δα + H_β δβ, δβ]` the tracker sees `H = [I 0]`; there
+/// `P_zz⁺ = M P_zz`, `P_zβ⁺ = M P_zβ` with `M = R S⁻¹`, `P_ββ⁺ = P_ββ − P_zβᵀ S⁻¹ P_zβ`,
+/// and the correction is `[innov − R S⁻¹ innov, P_zβᵀ S⁻¹ innov]`; then back to δx.
+fn star_kernel(
+    p: Cov,
+    hb: Option<&Mat3>,
+    r: &Mat3,
+    innov: &Vec3,
+    gate: f32,
+) -> Result<KernelOut, FilterError> {
+    let (az, bz) = match hb {
+        Some(hb) => {
+            let hc = hb * p.c;
+            let bz = p.b + hc;
+            let az = sym_from_fn(|i, j| {
+                p.a[(i, j)]
+                    + hb.row(i).dot(&p.b.row(j))
+                    + p.b.row(i).dot(&hb.row(j))
+                    + hc.row(i).dot(&hb.row(j))
+            });
+            (az, bz)
+        }
+        None => (p.a, p.b),
+    };
+    let s = az + r;
+    let s_inv = spd_inverse3(&s).ok_or(FilterError::Numerical)?;
+    let w = s_inv * innov;
+    let nis = innov.dot(&w);
+    if !nis.is_finite() {
+        return Err(FilterError::Numerical);
+    }
+    let s_diag = [s[(0, 0)], s[(1, 1)], s[(2, 2)]];
+    if nis > gate {
+        return Ok(KernelOut {
+            nis,
+            s_diag,
+            fused: None,
+        });
+    }
+    let m = r * s_inv;
+    let az_new = sym_from_fn(|i, j| m.row(i).dot(&az.column(j).transpose()));
+    let bz_new = m * bz;
+    let g = s_inv * bz;
+    let c_new = sym_from_fn(|i, j| p.c[(i, j)] - bz.column(i).dot(&g.column(j)));
+    let dz_a = innov - r * w;
+    let dz_b = bz.transpose() * w;
+    let (a_new, b_new, da) = match hb {
+        Some(hb) => {
+            let b_new = bz_new - hb * c_new;
+            let hc = hb * c_new;
+            let a_new = sym_from_fn(|i, j| {
+                az_new[(i, j)] - hb.row(i).dot(&bz_new.row(j)) - bz_new.row(i).dot(&hb.row(j))
+                    + hc.row(i).dot(&hb.row(j))
+            });
+            (a_new, b_new, dz_a - hb * dz_b)
+        }
+        None => (az_new, bz_new, dz_a),
+    };
+    Ok(KernelOut {
+        nis,
+        s_diag,
+        fused: Some((
+            Cov {
+                a: a_new,
+                b: b_new,
+                c: c_new,
+            },
+            [da.x, da.y, da.z, dz_b.x, dz_b.y, dz_b.z],
+        )),
+    })
+}
+
+/// The vector-sensor update: two rows `H_j = [h_j, hb_j]`, `R = r_var I₂`; a rank-2
+/// symmetric downdate `P ← P − K S Kᵀ = P − K Uᵀ`.
+fn vector_kernel(
+    mut p: Cov,
+    h: &[Vec3; 2],
+    hb: Option<&[Vec3; 2]>,
+    r_var: f32,
+    innov: &[f32; 2],
+    gate: f32,
+) -> Result<KernelOut, FilterError> {
+    // U = P Hᵀ, split into its attitude and bias rows.
+    let mut ua = [p.a * h[0], p.a * h[1]];
+    let mut ub = [p.b.tr_mul(&h[0]), p.b.tr_mul(&h[1])];
+    if let Some(hb) = hb {
+        for j in 0..2 {
+            ua[j] += p.b * hb[j];
+            ub[j] += p.c * hb[j];
+        }
+    }
+    let mut s = [[0.0f32; 2]; 2];
+    for i in 0..2 {
+        for j in i..2 {
+            let mut v = h[i].dot(&ua[j]);
+            if let Some(hb) = hb {
+                v += hb[i].dot(&ub[j]);
+            }
+            s[i][j] = v;
+        }
+    }
+    s[0][0] += r_var;
+    s[1][1] += r_var;
+    s[1][0] = s[0][1];
+    let det = s[0][0] * s[1][1] - s[0][1] * s[0][1];
+    if !(s[0][0] > 0.0 && det > 0.0 && det.is_finite()) {
+        return Err(FilterError::Numerical);
+    }
+    let inv_det = 1.0 / det;
+    let si = [
+        [s[1][1] * inv_det, -s[0][1] * inv_det],
+        [-s[0][1] * inv_det, s[0][0] * inv_det],
+    ];
+    let w = [
+        si[0][0] * innov[0] + si[0][1] * innov[1],
+        si[1][0] * innov[0] + si[1][1] * innov[1],
+    ];
+    let nis = innov[0] * w[0] + innov[1] * w[1];
+    let s_diag = [s[0][0], s[1][1], 0.0];
+    if !nis.is_finite() {
+        return Err(FilterError::Numerical);
+    }
+    if nis > gate {
+        return Ok(KernelOut {
+            nis,
+            s_diag,
+            fused: None,
+        });
+    }
+    // K = U S⁻¹.
+    let ka = [
+        ua[0] * si[0][0] + ua[1] * si[1][0],
+        ua[0] * si[0][1] + ua[1] * si[1][1],
+    ];
+    let kb = [
+        ub[0] * si[0][0] + ub[1] * si[1][0],
+        ub[0] * si[0][1] + ub[1] * si[1][1],
+    ];
+    let da = ua[0] * w[0] + ua[1] * w[1];
+    let db = ub[0] * w[0] + ub[1] * w[1];
+    for i in 0..3 {
+        for j in i..3 {
+            let va = ka[0][i] * ua[0][j] + ka[1][i] * ua[1][j];
+            let vc = kb[0][i] * ub[0][j] + kb[1][i] * ub[1][j];
+            p.a[(i, j)] -= va;
+            p.c[(i, j)] -= vc;
+            if i != j {
+                p.a[(j, i)] = p.a[(i, j)];
+                p.c[(j, i)] = p.c[(i, j)];
+            }
+        }
+        for j in 0..3 {
+            p.b[(i, j)] -= ka[0][i] * ub[0][j] + ka[1][i] * ub[1][j];
+        }
+    }
+    Ok(KernelOut {
+        nis,
+        s_diag,
+        fused: Some((p, [da.x, da.y, da.z, db.x, db.y, db.z])),
+    })
+}
+
+/// `P̃ = P − Q_w` for a late measurement (and `Q_w`), or `P` itself.
+fn windowed(p: &Cov, win: &Option<Window>, cfg: &FilterConfig) -> (Cov, Option<Cov>) {
+    match win {
+        None => (*p, None),
+        Some(w) => {
+            let g = cfg.gyro;
+            let (sv2, su2) = (
+                g.arw_rad_sqrt_s * g.arw_rad_sqrt_s,
+                g.rrw_rad_s_sqrt_s * g.rrw_rad_s_sqrt_s,
+            );
+            let t = w.age_s;
+            let q = Cov {
+                a: Mat3::identity() * (sv2 * t + su2 * t * t * t / 3.0),
+                b: w.w * (-0.5 * su2 * t),
+                c: Mat3::identity() * (su2 * t),
+            };
+            (
+                Cov {
+                    a: p.a - q.a,
+                    b: p.b - q.b,
+                    c: p.c - q.c,
+                },
+                Some(q),
+            )
         }
     }
 }
 
-/// The residual of a measured unit vector `b` against the predicted `h`, in the plane
-/// perpendicular to `h`: `2 (b − h (h·b)) / (1 + h·b)`, the direction from `h` towards
-/// `b` with length `2 tan(angle/2)`. To first order it is `b − h` less its (second-order)
-/// component along `h`, which `H = [h×] M` cannot explain; at any angle it is the
-/// rotation that the reset `normalise(q + ½ Ξ(q) δα)` applies to carry `h` onto `b`.
-/// NaN (so the gate rejects it) when `b` is within ~6° of `−h`.
-fn tangent_residual(b: &Vec3, h: &Vec3) -> Vec3 {
-    let c = h.dot(b);
-    if c < -0.995 {
-        return Vec3::repeat(f32::NAN);
+fn unwindowed(p: Cov, q: &Option<Cov>) -> Cov {
+    match q {
+        None => p,
+        Some(q) => Cov {
+            a: p.a + q.a,
+            b: p.b + q.b,
+            c: p.c + q.c,
+        },
     }
-    (b - h * c) * (2.0 / (1.0 + c))
+}
+
+/// `P ← Φ P Φᵀ + Q` with `Φ = [[I, −F], [0, I]]`, `Q₁₂ = −k₁₂ F`, upper triangles only.
+fn propagate_cov(p: &mut Cov, f: &Mat3, q11: f32, k12: f32, q22: f32) {
+    let t = f * p.c;
+    let mut a = p.a;
+    for i in 0..3 {
+        for j in i..3 {
+            let v = p.a[(i, j)] - f.row(i).dot(&p.b.row(j)) - p.b.row(i).dot(&f.row(j))
+                + t.row(i).dot(&f.row(j));
+            a[(i, j)] = v;
+            a[(j, i)] = v;
+        }
+        a[(i, i)] += q11;
+        p.c[(i, i)] += q22;
+    }
+    p.b -= t + f * k12;
+    p.a = a;
+}
+
+/// Hold each diagonal element of P at its ceiling by scaling its row and column
+/// (`D P D` with `D` diagonal keeps P positive definite); returns how many were held.
+fn ceiling(p: &mut Cov, ceil: &[f32; 2]) -> u32 {
+    let mut n = 0;
+    for i in 0..3 {
+        if p.a[(i, i)] > ceil[0] {
+            let s = sqrt(ceil[0] / p.a[(i, i)]);
+            for j in 0..3 {
+                p.a[(i, j)] *= s;
+                p.a[(j, i)] *= s;
+                p.b[(i, j)] *= s;
+            }
+            n += 1;
+        }
+        if p.c[(i, i)] > ceil[1] {
+            let s = sqrt(ceil[1] / p.c[(i, i)]);
+            for j in 0..3 {
+                p.c[(i, j)] *= s;
+                p.c[(j, i)] *= s;
+                p.b[(j, i)] *= s;
+            }
+            n += 1;
+        }
+    }
+    n
+}
+
+/// After an update: every diagonal element finite and positive, raised to its floor.
+fn condition(p: &mut Cov, floor: &[f32; 2], health: &mut Health) -> Result<(), RecoveryCause> {
+    for i in 0..3 {
+        for (m, f) in [(&mut p.a, floor[0]), (&mut p.c, floor[1])] {
+            let d = m[(i, i)];
+            if !d.is_finite() {
+                return Err(RecoveryCause::NonFinite);
+            }
+            if d <= 0.0 {
+                return Err(RecoveryCause::NotPositiveDefinite);
+            }
+            if d < f {
+                m[(i, i)] = f;
+                health.floors_applied = health.floors_applied.wrapping_add(1);
+            }
+        }
+    }
+    if !p.b.iter().all(|c| c.is_finite()) {
+        return Err(RecoveryCause::NonFinite);
+    }
+    Ok(())
+}
+
+/// The recovery path: P back to P₀ (the attitude and bias estimates are kept),
+/// re-initialisation requested, the cause recorded.
+fn recover(st: &mut State, cfg: &FilterConfig, health: &mut Health, cause: RecoveryCause) {
+    st.p = initial_cov(cfg);
+    if !(st.q.is_finite() && st.q.normalized().is_some()) {
+        st.q = Quat::IDENTITY;
+    }
+    st.att = st.q.attitude_matrix();
+    if !st.bias.iter().all(|c| c.is_finite()) {
+        st.bias = Vec3::zeros();
+    }
+    health.recoveries = health.recoveries.wrapping_add(1);
+    health.last_recovery = Some(cause);
+    health.reinit_requested = true;
+    health.trace_p = trace(&st.p);
+}
+
+/// The reset at the end of a set: `q ← q ⊗ [δα/2, 1] / √(1 + |δα|²/4)` (unit, since
+/// `q` is), `β ← β + δβ`.
+fn reset(st: &mut State, dx: &[f32; 6]) {
+    let (da, db) = split(dx);
+    let half = da * 0.5;
+    let q = st.q.mul(&Quat { v: half, w: 1.0 });
+    let k = 1.0 / sqrt(1.0 + half.norm_squared());
+    st.q = Quat {
+        v: q.v * k,
+        w: q.w * k,
+    }
+    .canonical();
+    st.att = st.q.attitude_matrix();
+    st.bias += db;
+}
+
+fn initial_cov(cfg: &FilterConfig) -> Cov {
+    let s = cfg.initial_sigma;
+    Cov {
+        a: Mat3::identity() * (s.attitude_rad * s.attitude_rad),
+        b: Mat3::zeros(),
+        c: Mat3::identity() * (s.bias_rad_s * s.bias_rad_s),
+    }
+}
+
+fn trace(p: &Cov) -> f32 {
+    p.a.trace() + p.c.trace()
+}
+
+/// `A(q̂) P_αα A(q̂)ᵀ`: the attitude covariance about body axes.
+fn body_att_cov(st: &State) -> Mat3 {
+    let ap = st.att * st.p.a;
+    sym_from_fn(|i, j| ap.row(i).dot(&st.att.row(j)))
+}
+
+/// `Mᵀ b`: a sensor-frame direction in the body frame.
+fn mounted_to_body(m: &[[f32; 3]; 3], b: &Vec3) -> Vec3 {
+    Vec3::new(
+        m[0][0] * b.x + m[1][0] * b.y + m[2][0] * b.z,
+        m[0][1] * b.x + m[1][1] * b.y + m[2][1] * b.z,
+        m[0][2] * b.x + m[1][2] * b.y + m[2][2] * b.z,
+    )
+}
+
+/// A symmetric matrix from its upper triangle.
+fn sym_from_fn(f: impl Fn(usize, usize) -> f32) -> Mat3 {
+    let mut m = Mat3::zeros();
+    for i in 0..3 {
+        for j in i..3 {
+            let v = f(i, j);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+    m
+}
+
+/// Inverse of a symmetric 3×3 matrix by its adjugate, `None` unless it is positive
+/// definite (all leading minors positive) and the inverse is finite.
+fn spd_inverse3(s: &Mat3) -> Option<Mat3> {
+    let (a, b, c) = (s[(0, 0)], s[(0, 1)], s[(0, 2)]);
+    let (d, e, f) = (s[(1, 1)], s[(1, 2)], s[(2, 2)]);
+    let c00 = d * f - e * e;
+    let c01 = c * e - b * f;
+    let c02 = b * e - c * d;
+    let det = a * c00 + b * c01 + c * c02;
+    if !(a > 0.0 && a * d - b * b > 0.0 && det > 0.0 && det.is_finite()) {
+        return None;
+    }
+    let k = 1.0 / det;
+    let c11 = a * f - c * c;
+    let c12 = b * c - a * e;
+    let c22 = a * d - b * b;
+    let inv = Mat3::new(
+        c00 * k,
+        c01 * k,
+        c02 * k,
+        c01 * k,
+        c11 * k,
+        c12 * k,
+        c02 * k,
+        c12 * k,
+        c22 * k,
+    );
+    inv.iter().all(|x| x.is_finite()).then_some(inv)
+}
+
+fn split(dx: &[f32; 6]) -> (Vec3, Vec3) {
+    (
+        Vec3::new(dx[0], dx[1], dx[2]),
+        Vec3::new(dx[3], dx[4], dx[5]),
+    )
+}
+
+/// One Newton step towards unit norm, `q (3 − |q|²)/2`: exact to O((|q|² − 1)²), and a
+/// product of two unit quaternions is unit to a few ulp.
+fn renormalise(q: &Quat) -> Quat {
+    let n2 = q.v.norm_squared() + q.w * q.w;
+    let k = 1.5 - 0.5 * n2;
+    Quat {
+        v: q.v * k,
+        w: q.w * k,
+    }
 }
 
 /// A 3-vector from an array, refusing NaN and ±Inf.
@@ -553,33 +1152,5 @@ fn finite3(a: &[f32; 3]) -> Result<Vec3, FilterError> {
         Ok(Vec3::from(*a))
     } else {
         Err(FilterError::NonFinite)
-    }
-}
-
-/// Symmetrise P and raise any diagonal element below its floor; returns how many
-/// were raised.
-fn condition(p: &mut Mat6, floor: &[f32; 2]) -> u32 {
-    *p = (*p + p.transpose()) * 0.5;
-    let mut n = 0;
-    for i in 0..layout::N {
-        let f = if i < layout::BIAS { floor[0] } else { floor[1] };
-        if p[(i, i)].is_nan() || p[(i, i)] < f {
-            p[(i, i)] = f;
-            n += 1;
-        }
-    }
-    n
-}
-
-impl SensorHealth {
-    /// Fraction of this sensor's measurements that were gated out (0 when none came).
-    #[must_use]
-    pub fn gated_fraction(&self) -> f32 {
-        let total = self.used as f32 + self.gated as f32;
-        if total > 0.0 {
-            self.gated as f32 / total
-        } else {
-            0.0
-        }
     }
 }

@@ -52,3 +52,36 @@ pub fn spd_inverse3(s: &Mat3) -> Option<Mat3> {
         None
     }
 }
+
+/// Square root of a non-negative f32, the one every part of the filter uses.
+///
+/// `libm::sqrtf` is a bit-by-bit integer routine on every Arm target (libm has no
+/// VSQRT path for `thumbv7em`). Where the target has a hardware FPU
+/// (`target_abi = "eabihf"`, and the host) the reciprocal square root from the
+/// exponent-halving bit estimate plus three Newton steps, and one residual correction
+/// `y + ½ (x − y²)/y`, is within 1 ulp of the correctly rounded value for every
+/// normal input and costs a few FPU instructions (`cargo xtask bench` measures both).
+/// Soft-float targets keep `libm`, whose integer loop is cheaper there than any
+/// soft-float Newton iteration. Non-positive and non-finite inputs go to `libm`.
+#[must_use]
+#[inline]
+pub fn sqrt(x: f32) -> f32 {
+    #[cfg(any(target_abi = "eabihf", not(target_arch = "arm")))]
+    {
+        if x > f32::MIN_POSITIVE && x < f32::MAX {
+            // 1/√x ≈ 2^(−e/2): halve the exponent in the bit pattern (Lomont 2003).
+            let mut r = f32::from_bits(0x5f37_5a86_u32.wrapping_sub(x.to_bits() >> 1));
+            let h = 0.5 * x;
+            r *= 1.5 - h * r * r;
+            r *= 1.5 - h * r * r;
+            r *= 1.5 - h * r * r;
+            let y = x * r;
+            return y + 0.5 * r * (x - y * y);
+        }
+        libm::sqrtf(x)
+    }
+    #[cfg(not(any(target_abi = "eabihf", not(target_arch = "arm"))))]
+    {
+        libm::sqrtf(x)
+    }
+}

@@ -176,13 +176,13 @@ fn covariance_block_product_matches_full_product() {
 fn constant_rotation_matches_analytic_quaternion_over_an_orbit() {
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
     let q0 = Q64::new(0.1, -0.3, 0.2, 0.9).normalize();
-    f.init(q32(&q0), [0.0; 3], 0.0).unwrap();
+    f.init(q32(&q0), [0.0; 3], 0).unwrap();
     let w = V3::new(2e-3, -1.1e-3, 5e-4);
     let dt = 0.05;
     let steps = 113_540; // one 5677 s orbit at 20 Hz
     let mut max_err = 0.0f64;
     for k in 1..=steps {
-        f.propagate(v32(&w), dt as f32).unwrap();
+        f.propagate(v32(&w), common::us(k as f64 * dt)).unwrap();
         if k % 1000 == 0 || k == steps {
             let t = k as f64 * dt;
             let exact = qmul(&qexp(&(w * t)), &q0);

@@ -6,7 +6,7 @@
 mod common;
 
 use common::truth::{self, Truth};
-use common::{V3, att_error, chi2_mean_band, q32, q64, qexp, qmul, v32};
+use common::{V3, att_error, chi2_mean_band, q32, q64, qexp, qmul, us, v32};
 use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
 use nalgebra::{Matrix6, Vector6};
 
@@ -35,17 +35,17 @@ fn mean_nees_is_inside_its_95_percent_band() {
         f.init(
             q32(&qmul(&qexp(&(-da)), &truth.q())),
             v32(&(tc.bias0 - db)),
-            0.0,
+            0,
         )
         .unwrap();
         let steps = (DURATION_S / tc.dt).round() as usize;
         for k in 1..=steps {
             let s = truth.step();
-            f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+            f.propagate(v32(&s.gyro), us(s.t)).unwrap();
             if k % 20 == 0 {
                 f.update(&[Measurement::Star(StarMeasurement {
-                    q_eci_to_body: q32(&s.star),
-                    t_s: s.t,
+                    q_eci_to_tracker: q32(&s.star),
+                    t_us: us(s.t),
                 })])
                 .unwrap();
             }

@@ -5,7 +5,7 @@
 mod common;
 
 use common::truth::{self, Truth};
-use common::{V3, att_error, q32, q64, qexp, qmul, v32};
+use common::{V3, att_error, q32, q64, qexp, qmul, us, v32};
 use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
 
 struct Outcome {
@@ -21,18 +21,18 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
     // 30° off about a skewed axis, bias assumed zero; P₀ = 30°, 3 °/s (the defaults).
     let off = qexp(&(V3::new(1.0, -2.0, 0.5).normalize() * 30f64.to_radians()));
-    f.init(q32(&qmul(&off, &truth.q())), [0.0; 3], 0.0).unwrap();
+    f.init(q32(&qmul(&off, &truth.q())), [0.0; 3], 0).unwrap();
     let steps = (duration / tc.dt) as usize;
     let (mut bias_in, mut bias_n) = (0usize, 0usize);
     let mut last = (0.0, 0.0);
     for k in 1..=steps {
         let s = truth.step();
-        f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+        f.propagate(v32(&s.gyro), us(s.t)).unwrap();
         let mut set = heapless::Vec::<Measurement, 4>::new();
         if use_star && k % 20 == 0 {
             set.push(Measurement::Star(StarMeasurement {
-                q_eci_to_body: q32(&s.star),
-                t_s: s.t,
+                q_eci_to_tracker: q32(&s.star),
+                t_us: us(s.t),
             }))
             .unwrap();
         }
@@ -62,9 +62,9 @@ fn run(use_star: bool, use_vectors: bool, duration: f64, seed: u64) -> Outcome {
         "star {use_star} vectors {use_vectors}: final error {:.7}°, 1σ(total) {:.7}°, star used/gated {}/{}, vector used/gated {}/{}",
         last.0,
         last.1,
-        h.star.used,
+        h.star.fused,
         h.star.gated,
-        h.vector.iter().map(|v| v.used).sum::<u32>(),
+        h.vector.iter().map(|v| v.fused).sum::<u32>(),
         h.vector.iter().map(|v| v.gated).sum::<u32>()
     );
     Outcome {

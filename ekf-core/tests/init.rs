@@ -150,21 +150,21 @@ fn filter_initialises_from_mounted_sun_sensor_and_magnetometer() {
             slot: 0,
             dir_sensor: v32(&sun_s),
             ref_eci: v32(&sun),
-            t_s: 5.0,
+            t_us: 5_000_000,
             sigma_rad: None,
         },
         VectorMeasurement {
             slot: 2,
             dir_sensor: v32(&(a * mag)),
             ref_eci: v32(&mag),
-            t_s: 5.0,
+            t_us: 5_000_000,
             sigma_rad: None,
         },
     ];
     f.init_from_vectors(&ms, [0.0; 3]).unwrap();
     let e = f.estimate().unwrap();
     assert!(att_error(&q, &q64(e.q_eci_to_body)).norm() < 2e-6);
-    assert_eq!(e.t_s, 5.0);
+    assert_eq!(e.t_us, 5_000_000);
     let cfg = FilterConfig::thesis_default();
     assert!((e.sigma[0] - cfg.initial_sigma.attitude_rad).abs() < 1e-6);
     assert!((e.sigma[3] - cfg.initial_sigma.bias_rad_s).abs() < 1e-6);
@@ -178,7 +178,7 @@ fn filter_initialises_from_mounted_sun_sensor_and_magnetometer() {
             slot: 1,
             dir_sensor: v32(&sun2),
             ref_eci: v32(&sun),
-            t_s: 5.0,
+            t_us: 5_000_000,
             sigma_rad: None,
         },
     ];

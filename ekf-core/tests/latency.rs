@@ -4,8 +4,10 @@
 mod common;
 
 use common::truth::{self, Truth, TruthConfig};
-use common::{V3, att_error, q32, q64, v32};
-use ekf_core::{FilterConfig, FilterError, Measurement, Mekf, StarMeasurement, VectorMeasurement};
+use common::{V3, att_error, q32, q64, us, v32};
+use ekf_core::{
+    FilterConfig, FilterError, Measurement, Mekf, Outcome, StarMeasurement, VectorMeasurement,
+};
 use std::collections::VecDeque;
 
 fn slew(_t: f64) -> V3 {
@@ -24,25 +26,25 @@ fn run(delay_steps: usize, tagged: bool) -> f64 {
     cfg.initial_sigma.attitude_rad = 1e-3;
     cfg.initial_sigma.bias_rad_s = 1e-3;
     let mut f = Mekf::new(cfg).unwrap();
-    f.init(q32(&truth.q()), v32(&tc.bias0), 0.0).unwrap();
+    f.init(q32(&truth.q()), v32(&tc.bias0), 0).unwrap();
     let mut pending: VecDeque<(usize, StarMeasurement)> = VecDeque::new();
     let (mut sum, mut n) = (0.0, 0);
     for k in 1..=6000 {
         let s = truth.step();
-        f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+        f.propagate(v32(&s.gyro), us(s.t)).unwrap();
         if k % 20 == 0 {
             pending.push_back((
                 k + delay_steps,
                 StarMeasurement {
-                    q_eci_to_body: q32(&s.star),
-                    t_s: s.t,
+                    q_eci_to_tracker: q32(&s.star),
+                    t_us: us(s.t),
                 },
             ));
         }
         while pending.front().is_some_and(|(due, _)| *due == k) {
             let (_, mut m) = pending.pop_front().unwrap();
             if !tagged {
-                m.t_s = s.t;
+                m.t_us = us(s.t);
             }
             f.update(&[Measurement::Star(m)]).unwrap();
         }
@@ -80,43 +82,60 @@ fn late_star_solutions_are_applied_at_their_epoch() {
 }
 
 #[test]
-fn time_tags_outside_the_window_are_refused() {
+fn time_tags_outside_the_window_are_refused_one_by_one() {
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 10.0).unwrap();
-    for _ in 0..10 {
-        f.propagate([0.01, 0.0, 0.0], 0.05).unwrap();
+    let t0 = 10_000_000;
+    f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], t0).unwrap();
+    for k in 1..=10 {
+        f.propagate([0.01, 0.0, 0.0], t0 + k * 50_000).unwrap();
     }
-    let now = f.estimate().unwrap().t_s;
+    let now = f.estimate().unwrap().t_us;
     let before = (f.estimate(), f.covariance());
-    let star = |t_s| {
+    let star = |t_us| {
         Measurement::Star(StarMeasurement {
-            q_eci_to_body: [0.0, 0.0, 0.0, 1.0],
-            t_s,
+            q_eci_to_tracker: [0.0, 0.0, 0.0, 1.0],
+            t_us,
         })
     };
-    assert_eq!(
-        f.update(&[star(now + 0.01)]),
-        Err(FilterError::FromTheFuture)
-    );
-    assert_eq!(f.update(&[star(now - 1.5)]), Err(FilterError::TooOld));
-    // Within max_latency_s (1 s) but before the filter started: no history to carry it.
-    assert_eq!(f.update(&[star(now - 0.9)]), Err(FilterError::TooOld));
     let bad_slot = Measurement::Vector(VectorMeasurement {
         slot: 3,
         dir_sensor: [0.0, 0.0, 1.0],
         ref_eci: [0.0, 0.0, 1.0],
-        t_s: now,
+        t_us: now,
         sigma_rad: None,
     });
+    // 20 ms ahead (more than a quarter step), older than the 0.75 s limit, and within
+    // it but before the filter started (no history to carry it).
+    let rep = f
+        .update(&[
+            star(now + 20_000),
+            star(now - 1_500_000),
+            star(now - 600_000),
+            bad_slot,
+        ])
+        .unwrap();
+    let outcomes: Vec<Outcome> = rep.statuses().iter().map(|s| s.outcome).collect();
     assert_eq!(
-        f.update(&[star(now), bad_slot]),
-        Err(FilterError::UnknownSensor { slot: 3 })
+        outcomes,
+        vec![
+            Outcome::Invalid(FilterError::FromTheFuture),
+            Outcome::Invalid(FilterError::TooOld),
+            Outcome::Invalid(FilterError::TooOld),
+            Outcome::Invalid(FilterError::UnknownSensor { slot: 3 }),
+        ]
     );
+    assert_eq!((rep.fused, rep.gated, rep.invalid), (0, 0, 4));
     assert_eq!(
         before,
         (f.estimate(), f.covariance()),
-        "a refused set must change nothing"
+        "refused measurements must change nothing"
     );
+    assert_eq!(f.health().star.invalid, 3);
+    assert_eq!(f.health().vector[3].invalid, 1);
+    // A tag a few µs ahead (well inside a quarter step) is on time.
+    let rep = f.update(&[star(now + 3)]).unwrap();
+    assert_eq!(rep.fused, 1);
+    assert_eq!(rep.statuses()[0].age_s, 0.0);
 }
 
 #[test]
@@ -132,11 +151,11 @@ fn carried_vector_measurement_matches_current_geometry() {
     };
     let mut truth = Truth::new(tc.clone(), 5);
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init(q32(&truth.q()), v32(&tc.bias0), 0.0).unwrap();
+    f.init(q32(&truth.q()), v32(&tc.bias0), 0).unwrap();
     let mut old = None;
     for k in 1..=20 {
         let s = truth.step();
-        f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+        f.propagate(v32(&s.gyro), us(s.t)).unwrap();
         if k == 15 {
             old = Some(s.clone());
         }
@@ -146,11 +165,11 @@ fn carried_vector_measurement_matches_current_geometry() {
         slot: 2,
         dir_sensor: v32(&o.mag),
         ref_eci: v32(&o.mag_ref),
-        t_s: o.t,
+        t_us: us(o.t),
         sigma_rad: None,
     };
     let rep = f.update(&[Measurement::Vector(m)]).unwrap();
-    assert_eq!(rep.used, 1);
+    assert_eq!(rep.fused, 1);
     let err = att_error(&truth.q(), &q64(f.estimate().unwrap().q_eci_to_body)).norm();
     // f32 resolution of a unit quaternion after 20 steps, ~1e-6 rad.
     assert!(
@@ -171,18 +190,18 @@ fn late_solutions_teach_the_bias_too() {
     };
     let mut truth = Truth::new(tc.clone(), 8);
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init(q32(&truth.q()), [0.0; 3], 0.0).unwrap();
+    f.init(q32(&truth.q()), [0.0; 3], 0).unwrap();
     let mut pending: VecDeque<(usize, StarMeasurement)> = VecDeque::new();
     let (mut inside, mut n) = (0, 0);
     for k in 1..=12_000 {
         let s = truth.step();
-        f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+        f.propagate(v32(&s.gyro), us(s.t)).unwrap();
         if k % 20 == 0 {
             pending.push_back((
                 k + 6,
                 StarMeasurement {
-                    q_eci_to_body: q32(&s.star),
-                    t_s: s.t,
+                    q_eci_to_tracker: q32(&s.star),
+                    t_us: us(s.t),
                 },
             ));
         }
@@ -202,15 +221,15 @@ fn late_solutions_teach_the_bias_too() {
     let h = f.health().star;
     println!(
         "late solutions, unknown bias: used {} gated {}, inside 3σ {:.4}",
-        h.used,
+        h.fused,
         h.gated,
         inside as f64 / n as f64
     );
     assert!(
-        h.gated < h.used / 100,
+        h.gated < h.fused / 100,
         "gated {} of {}",
         h.gated,
-        h.used + h.gated
+        h.fused + h.gated
     );
     assert!(inside as f64 / n as f64 > 0.97);
 }

@@ -4,7 +4,7 @@ mod common;
 
 use common::{dcm, q64};
 use ekf_core::{
-    FilterConfig, FilterError, Measurement, Mekf, Quat, StarMeasurement, VectorMeasurement,
+    FilterConfig, FilterError, Measurement, Mekf, Outcome, Quat, StarMeasurement, VectorMeasurement,
 };
 use proptest::prelude::*;
 
@@ -33,17 +33,21 @@ fn any_vec3() -> impl Strategy<Value = [f32; 3]> {
 
 fn any_measurement() -> impl Strategy<Value = Measurement> {
     prop_oneof![
-        ([any_f32(), any_f32(), any_f32(), any_f32()], -2.0f64..0.5).prop_map(|(q, dt)| {
-            Measurement::Star(StarMeasurement {
-                q_eci_to_body: q,
-                t_s: 1.0 + dt,
-            })
-        }),
+        (
+            [any_f32(), any_f32(), any_f32(), any_f32()],
+            -2_000_000i64..500_000
+        )
+            .prop_map(|(q, dt)| {
+                Measurement::Star(StarMeasurement {
+                    q_eci_to_tracker: q,
+                    t_us: (1_000_000 + dt).max(0) as u64,
+                })
+            }),
         (
             0u8..5,
             any_vec3(),
             any_vec3(),
-            -2.0f64..0.5,
+            -2_000_000i64..500_000,
             proptest::option::of(any_f32())
         )
             .prop_map(|(slot, b, r, dt, sigma_rad)| {
@@ -51,7 +55,7 @@ fn any_measurement() -> impl Strategy<Value = Measurement> {
                     slot,
                     dir_sensor: b,
                     ref_eci: r,
-                    t_s: 1.0 + dt,
+                    t_us: (1_000_000 + dt).max(0) as u64,
                     sigma_rad,
                 })
             }),
@@ -61,12 +65,23 @@ fn any_measurement() -> impl Strategy<Value = Measurement> {
 /// A filter at t = 1 s, after 20 steps of a gentle rotation.
 fn running_filter() -> Mekf {
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init([0.1, 0.2, 0.3, 0.9], [0.01, -0.02, 0.005], 0.0)
+    f.init([0.1, 0.2, 0.3, 0.9], [0.01, -0.02, 0.005], 0)
         .unwrap();
-    for _ in 0..20 {
-        f.propagate([0.02, -0.01, 0.03], 0.05).unwrap();
+    for k in 1..=20 {
+        f.propagate([0.02, -0.01, 0.03], k * 50_000).unwrap();
     }
     f
+}
+
+/// Any time stamp: before, at and after the clock, and far beyond it.
+fn any_stamp() -> impl Strategy<Value = u64> {
+    prop_oneof![
+        Just(0u64),
+        Just(1_000_000u64),
+        900_000u64..1_200_000,
+        1_000_001u64..3_000_000,
+        proptest::num::u64::ANY,
+    ]
 }
 
 fn assert_healthy(f: &Mekf) {
@@ -81,6 +96,11 @@ fn assert_healthy(f: &Mekf) {
             .chain(e.rate_rad_s.iter())
             .all(|c| c.is_finite())
     );
+    let h = f.health();
+    for sh in std::iter::once(&h.star).chain(h.vector.iter()) {
+        assert!(sh.last_nis.is_finite() && sh.last_test_ratio.is_finite());
+    }
+    assert!(h.trace_p.is_finite());
     for i in 0..6 {
         assert!(
             p[i][i] > 0.0 && p[i][i].is_finite(),
@@ -122,22 +142,33 @@ proptest! {
     }
 
     #[test]
-    fn propagate_with_any_input_is_ok_and_healthy_or_refused_unchanged(g in any_vec3(), dt in any_f32()) {
+    fn propagate_with_any_input_is_ok_and_healthy_or_refused_unchanged(g in any_vec3(), t in any_stamp()) {
         let mut f = running_filter();
-        let before = (f.estimate(), f.covariance(), *f.health());
-        match f.propagate(g, dt) {
+        let before = (f.estimate(), f.covariance());
+        let refused = f.health().refused_samples;
+        match f.propagate(g, t) {
             Ok(()) => assert_healthy(&f),
-            Err(_) => prop_assert_eq!(before, (f.estimate(), f.covariance(), *f.health())),
+            Err(_) => {
+                prop_assert_eq!(before, (f.estimate(), f.covariance()));
+                prop_assert_eq!(f.health().refused_samples, refused + 1);
+            }
         }
     }
 
     #[test]
-    fn update_with_any_set_is_ok_and_healthy_or_refused_unchanged(set in proptest::collection::vec(any_measurement(), 0..6)) {
+    fn update_with_any_set_reports_every_member_and_stays_healthy(set in proptest::collection::vec(any_measurement(), 0..6)) {
         let mut f = running_filter();
-        let before = (f.estimate(), f.covariance(), *f.health());
-        match f.update(&set) {
-            Ok(_) => assert_healthy(&f),
-            Err(_) => prop_assert_eq!(before, (f.estimate(), f.covariance(), *f.health())),
+        let before = (f.estimate(), f.covariance());
+        let rep = f.update(&set).unwrap();
+        prop_assert_eq!(rep.statuses().len(), set.len());
+        prop_assert_eq!(usize::from(rep.fused + rep.gated + rep.invalid), set.len());
+        for (s, m) in rep.statuses().iter().zip(set.iter()) {
+            prop_assert_eq!(s.sensor, m.sensor());
+            prop_assert!(s.nis.is_finite() && s.innov.iter().all(|c| c.is_finite()));
+        }
+        assert_healthy(&f);
+        if rep.fused == 0 && f.health().recoveries == 0 {
+            prop_assert_eq!(before, (f.estimate(), f.covariance()));
         }
     }
 
@@ -147,29 +178,32 @@ proptest! {
         let before = (f.estimate(), f.covariance());
         let mut g = [0.01f32, 0.0, 0.0];
         g[i % 3] = bad;
-        prop_assert_eq!(f.propagate(g, 0.05), Err(FilterError::NonFinite));
-        prop_assert_eq!(f.propagate([0.0; 3], bad), Err(FilterError::NonFinite));
+        prop_assert_eq!(f.propagate(g, 1_050_000), Err(FilterError::NonFinite));
         let mut q = [0.0f32, 0.0, 0.0, 1.0];
         q[i] = bad;
-        let m = Measurement::Star(StarMeasurement { q_eci_to_body: q, t_s: 1.0 });
-        prop_assert_eq!(f.update(&[m]), Err(FilterError::NonFinite));
+        let m = Measurement::Star(StarMeasurement { q_eci_to_tracker: q, t_us: 1_000_000 });
+        let rep = f.update(&[m]).unwrap();
+        prop_assert_eq!(rep.statuses()[0].outcome, Outcome::Invalid(FilterError::NonFinite));
         let mut b = [0.0f32, 0.0, 1.0];
         b[i % 3] = bad;
-        let v = Measurement::Vector(VectorMeasurement { slot: 2, dir_sensor: b, ref_eci: [0.0, 0.0, 1.0], t_s: 1.0, sigma_rad: None });
-        prop_assert_eq!(f.update(&[v]), Err(FilterError::NonFinite));
+        let v = Measurement::Vector(VectorMeasurement { slot: 2, dir_sensor: b, ref_eci: [0.0, 0.0, 1.0], t_us: 1_000_000, sigma_rad: None });
+        let rep = f.update(&[v]).unwrap();
+        prop_assert_eq!(rep.statuses()[0].outcome, Outcome::Invalid(FilterError::NonFinite));
         prop_assert_eq!(before, (f.estimate(), f.covariance()));
     }
 
     #[test]
-    fn long_random_runs_keep_p_symmetric_positive(steps in proptest::collection::vec((any_vec3(), any_f32(), proptest::collection::vec(any_measurement(), 0..3)), 1..40)) {
+    fn long_random_runs_keep_p_symmetric_positive(steps in proptest::collection::vec((any_vec3(), 0u64..400_000, proptest::collection::vec(any_measurement(), 0..3)), 1..40)) {
         let mut f = running_filter();
         for (g, dt, set) in steps {
-            let _ = f.propagate(g, dt);
-            let now = f.estimate().unwrap().t_s;
+            let t = f.estimate().unwrap().t_us;
+            let _ = f.propagate(g, t + dt);
+            let now = f.estimate().unwrap().t_us;
             // Re-time the set to the filter clock so most of it is in the window.
+            let shift = |t: u64| (t + now).saturating_sub(1_000_000);
             let set: Vec<Measurement> = set.into_iter().map(|m| match m {
-                Measurement::Star(mut s) => { s.t_s += now - 1.0; Measurement::Star(s) }
-                Measurement::Vector(mut v) => { v.t_s += now - 1.0; Measurement::Vector(v) }
+                Measurement::Star(mut s) => { s.t_us = shift(s.t_us); Measurement::Star(s) }
+                Measurement::Vector(mut v) => { v.t_us = shift(v.t_us); Measurement::Vector(v) }
             }).collect();
             let _ = f.update(&set);
             assert_healthy(&f);
@@ -184,13 +218,13 @@ fn a_star_solution_ten_degrees_off_is_gated_and_changes_nothing() {
     let e0 = f.estimate().unwrap();
     for _ in 0..30 {
         let q = f.estimate().unwrap().q_eci_to_body;
-        let t = f.estimate().unwrap().t_s;
+        let t = f.estimate().unwrap().t_us;
         f.update(&[Measurement::Star(StarMeasurement {
-            q_eci_to_body: q,
-            t_s: t,
+            q_eci_to_tracker: q,
+            t_us: t,
         })])
         .unwrap();
-        f.propagate(e0.gyro_bias_rad_s, 0.05).unwrap();
+        f.propagate(e0.gyro_bias_rad_s, t + 50_000).unwrap();
     }
     let e = f.estimate().unwrap();
     let off = Quat::from_rotation_vector(&ekf_core::math::Vec3::new(10f32.to_radians(), 0.0, 0.0))
@@ -199,11 +233,11 @@ fn a_star_solution_ten_degrees_off_is_gated_and_changes_nothing() {
     let gated_before = f.health().star.gated;
     let rep = f
         .update(&[Measurement::Star(StarMeasurement {
-            q_eci_to_body: off.to_array(),
-            t_s: e.t_s,
+            q_eci_to_tracker: off.to_array(),
+            t_us: e.t_us,
         })])
         .unwrap();
-    assert_eq!((rep.used, rep.gated), (0, 1));
+    assert_eq!((rep.fused, rep.gated), (0, 1));
     assert_eq!(f.health().star.gated, gated_before + 1);
     assert!(
         f.health().star.last_nis > 1e4,
@@ -226,13 +260,13 @@ fn a_per_measurement_sigma_sets_the_weight() {
         let mut cfg = FilterConfig::thesis_default();
         cfg.initial_sigma.attitude_rad = 1e-3;
         let mut f = Mekf::new(cfg).unwrap();
-        f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 0.0).unwrap();
+        f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 0).unwrap();
         let a = 0.05f32.to_radians();
         let m = Measurement::Vector(VectorMeasurement {
             slot: 2,
             dir_sensor: [a.sin(), 0.0, a.cos()],
             ref_eci: [0.0, 0.0, 1.0],
-            t_s: 0.0,
+            t_us: 0,
             sigma_rad: sigma,
         });
         f.update(&[m]).unwrap();
@@ -250,13 +284,75 @@ fn a_per_measurement_sigma_sets_the_weight() {
         );
     }
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 0.0).unwrap();
+    f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 0).unwrap();
     let m = Measurement::Vector(VectorMeasurement {
         slot: 2,
         dir_sensor: [0.0, 0.0, 1.0],
         ref_eci: [0.0, 0.0, 1.0],
-        t_s: 0.0,
+        t_us: 0,
         sigma_rad: Some(-1.0),
     });
-    assert_eq!(f.update(&[m]), Err(FilterError::BadSigma));
+    let rep = f.update(&[m]).unwrap();
+    assert_eq!(
+        rep.statuses()[0].outcome,
+        Outcome::Invalid(FilterError::BadSigma)
+    );
+}
+
+#[test]
+fn a_set_with_one_invalid_member_fuses_the_others() {
+    // A star solution, a sun vector with NaN and a valid magnetometer reading: the
+    // invalid one is refused on its own and the other two are fused, exactly as if the
+    // set had held only them.
+    let mut cfg = FilterConfig::thesis_default();
+    cfg.initial_sigma.attitude_rad = 0.1;
+    let q = [0.01f32, -0.02, 0.005, 1.0];
+    let star = Measurement::Star(StarMeasurement {
+        q_eci_to_tracker: q,
+        t_us: 0,
+    });
+    let bad_sun = Measurement::Vector(VectorMeasurement {
+        slot: 0,
+        dir_sensor: [f32::NAN, 0.0, 1.0],
+        ref_eci: [1.0, 0.0, 0.0],
+        t_us: 0,
+        sigma_rad: None,
+    });
+    // The field as the star solution's attitude would see it.
+    let r = ekf_core::math::Vec3::new(0.3, 0.5, 0.8).normalize();
+    let b = Quat::from_array(q).normalized().unwrap().attitude_matrix() * r;
+    let mag = Measurement::Vector(VectorMeasurement {
+        slot: 2,
+        dir_sensor: b.into(),
+        ref_eci: r.into(),
+        t_us: 0,
+        sigma_rad: None,
+    });
+    let fresh = || {
+        let mut f = Mekf::new(cfg).unwrap();
+        f.init([0.0, 0.0, 0.0, 1.0], [0.0; 3], 0).unwrap();
+        f
+    };
+    let mut f = fresh();
+    let rep = f.update(&[star, bad_sun, mag]).unwrap();
+    let outcomes: Vec<bool> = rep.statuses().iter().map(|s| s.is_fused()).collect();
+    assert_eq!(outcomes, vec![true, false, true]);
+    assert_eq!(
+        rep.statuses()[1].outcome,
+        Outcome::Invalid(FilterError::NonFinite)
+    );
+    assert_eq!((rep.fused, rep.gated, rep.invalid), (2, 0, 1));
+    let mut g = fresh();
+    g.update(&[star, mag]).unwrap();
+    assert_eq!(f.estimate(), g.estimate());
+    assert_eq!(f.covariance(), g.covariance());
+    assert_eq!(f.health().vector[0].invalid, 1);
+    assert_eq!(f.health().star.fused, 1);
+    // The star solution moved the estimate to within a fraction of its σ of itself.
+    let e = f.estimate().unwrap();
+    let d = Quat::from_array(q)
+        .normalized()
+        .unwrap()
+        .error_from(&Quat::from_array(e.q_eci_to_body));
+    assert!(d.norm() < 3e-4, "residual {d}");
 }

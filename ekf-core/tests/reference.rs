@@ -5,35 +5,38 @@ mod common;
 
 use common::reference::{RefMeas, RefMekf};
 use common::truth::{self, Truth};
-use common::{att_error, q32, q64, v32};
+use common::{V3, att_error, q32, q64, qexp, qmul, us, v32};
 use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
 
-#[test]
-fn f32_filter_tracks_f64_reference_over_one_orbit() {
-    let tc = truth::thesis_like(7);
-    let mut truth = Truth::new(tc.clone(), 7);
+/// Fly both filters over one orbit, both started `initial_error_deg` (about a fixed
+/// axis) off the first star-tracker solution with zero bias and P₀ of that size; returns
+/// the (max, rms) of their attitude difference over the reference's 1σ after 1000 s.
+fn compare(initial_error_deg: f64, seed: u64) -> (f64, f64) {
+    let tc = truth::thesis_like(seed);
+    let mut truth = Truth::new(tc.clone(), seed);
     let mut cfg = FilterConfig::thesis_default();
-    cfg.initial_sigma.attitude_rad = 1e-3;
+    cfg.initial_sigma.attitude_rad = (initial_error_deg.max(0.06) as f32).to_radians();
     cfg.initial_sigma.bias_rad_s = 3f32.to_radians();
     let mut f = Mekf::new(cfg).unwrap();
-    // Both start from the first star-tracker solution with zero bias.
     let s0 = truth.step();
-    f.init(q32(&s0.star), [0.0; 3], s0.t).unwrap();
-    let mut r = RefMekf::new(s0.star, common::V3::zeros(), &cfg);
+    let off = qexp(&(V3::new(0.6, -0.48, 0.64) * initial_error_deg.to_radians()));
+    let q_start = qmul(&off, &s0.star);
+    f.init(q32(&q_start), [0.0; 3], us(s0.t)).unwrap();
+    let mut r = RefMekf::new(q_start, V3::zeros(), &cfg);
     let mounts = truth::sun_mounts();
     let steps = (truth::ORBIT_S / tc.dt) as usize;
     let (mut max_ratio, mut sum_ratio2, mut n) = (0.0f64, 0.0f64, 0usize);
     let mut max_err_ref = 0.0f64;
     for k in 1..steps {
         let s = truth.step();
-        f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+        f.propagate(v32(&s.gyro), us(s.t)).unwrap();
         r.propagate(&s.gyro, tc.dt);
         let mut set = heapless::Vec::<Measurement, 4>::new();
         let mut rset = Vec::new();
         if k % 20 == 0 {
             set.push(Measurement::Star(StarMeasurement {
-                q_eci_to_body: q32(&s.star),
-                t_s: s.t,
+                q_eci_to_tracker: q32(&s.star),
+                t_us: us(s.t),
             }))
             .unwrap();
             rset.push(RefMeas::Star(s.star));
@@ -63,7 +66,7 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
         let rep = f.update(&set).unwrap();
         let (used, gated) = r.update(&rset);
         assert_eq!(
-            (rep.used as usize, rep.gated as usize),
+            (rep.fused as usize, rep.gated as usize),
             (used, gated),
             "gating decisions differ at step {k}"
         );
@@ -91,11 +94,30 @@ fn f32_filter_tracks_f64_reference_over_one_orbit() {
     }
     let rms_ratio = (sum_ratio2 / n as f64).sqrt();
     println!(
-        "f32 - f64 attitude difference over 1σ: max {max_ratio:.4}, rms {rms_ratio:.4}; reference max error {:.4} deg",
+        "initial error {initial_error_deg}°: f32 - f64 attitude difference over 1σ: max {max_ratio:.4}, rms {rms_ratio:.4}; reference max error {:.4} deg",
         max_err_ref.to_degrees()
     );
-    // f32 carries ~7 digits; the attitude itself is resolved to 1e-7 rad against a σ of
-    // ~3e-5 rad, so the two filters should sit within a few percent of one σ.
+    (max_ratio, rms_ratio)
+}
+
+// f32 carries ~7 digits; the attitude itself is resolved to 1e-7 rad against a σ of
+// ~3e-5 rad, so the two filters should sit within a few percent of one σ. The f32
+// filter's error is in ECI axes with structured updates, the reference's in body axes
+// with dense Joseph updates: the same EKF by different arithmetic.
+
+#[test]
+fn f32_filter_tracks_f64_reference_over_one_orbit() {
+    let (max_ratio, rms_ratio) = compare(0.0, 7);
+    assert!(max_ratio < 0.05, "f32 departs from f64 by {max_ratio} σ");
+    assert!(rms_ratio < 0.01, "rms f32-f64 difference {rms_ratio} σ");
+}
+
+#[test]
+fn f32_filter_tracks_f64_reference_from_a_30_degree_error() {
+    // The first star update meets a 30° prior with a 23″ sensor (a variance ratio of
+    // 2·10⁷, beyond f32's precision): every gating decision must still agree and the
+    // f32 filter must land on the reference.
+    let (max_ratio, rms_ratio) = compare(30.0, 11);
     assert!(max_ratio < 0.05, "f32 departs from f64 by {max_ratio} σ");
     assert!(rms_ratio < 0.01, "rms f32-f64 difference {rms_ratio} σ");
 }

@@ -5,7 +5,7 @@
 mod common;
 
 use common::truth::{Truth, TruthConfig};
-use common::{Q64, V3, att_error, q32, q64, qexp, v32};
+use common::{Q64, V3, att_error, q32, q64, qexp, us, v32};
 use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
 
 fn spin(_t: f64) -> V3 {
@@ -27,20 +27,20 @@ fn no_jump_when_q4_crosses_zero() {
     cfg.initial_sigma.attitude_rad = 2e-4;
     cfg.initial_sigma.bias_rad_s = 1e-3;
     let mut f = Mekf::new(cfg).unwrap();
-    f.init(q32(&truth.q()), v32(&tc.bias0), 0.0).unwrap();
+    f.init(q32(&truth.q()), v32(&tc.bias0), 0).unwrap();
     let mut traces = Vec::new();
     let mut crossed = false;
     let mut last_q4 = 1.0f32;
     for k in 1..=(200.0 / tc.dt) as usize {
         let s = truth.step();
-        f.propagate(v32(&s.gyro), tc.dt as f32).unwrap();
+        f.propagate(v32(&s.gyro), us(s.t)).unwrap();
         if k % 20 == 0 {
             let m = StarMeasurement {
-                q_eci_to_body: q32(&s.star),
-                t_s: s.t,
+                q_eci_to_tracker: q32(&s.star),
+                t_us: us(s.t),
             };
             let rep = f.update(&[Measurement::Star(m)]).unwrap();
-            assert_eq!(rep.used, 1, "star update gated at t = {}", s.t);
+            assert_eq!(rep.fused, 1, "star update gated at t = {}", s.t);
             let e = f.estimate().unwrap();
             // The estimate is kept with q4 ≥ 0, so crossing shows as the true q4 changing sign.
             let q4_true = s.q[3] as f32;

@@ -4,6 +4,8 @@ use ekf_core::{FilterConfig, FilterError, Measurement, Mekf, Quat, StarMeasureme
 
 /// Filter step, s (20 Hz).
 pub const DT_S: f32 = 0.05;
+/// Filter step, µs.
+pub const DT_US: u64 = 50_000;
 
 /// What a fixed-input run reports.
 #[derive(Clone, Copy, Debug)]
@@ -27,22 +29,22 @@ pub fn run_fixed_input(steps: u32) -> Result<Summary, FilterError> {
     let mut truth = Quat::IDENTITY;
     let mut f = Mekf::new(FilterConfig::thesis_default()).map_err(|_| FilterError::Numerical)?;
     let start = Quat::from_rotation_vector(&Vec3::new(2f32.to_radians(), 0.0, 0.0));
-    f.init(start.to_array(), [0.0; 3], 0.0)?;
+    f.init(start.to_array(), [0.0; 3], 0)?;
     for k in 1..=steps {
         truth = ekf_core::propagate::increment(&rate, DT_S).mul(&truth);
-        f.propagate((rate + bias).into(), DT_S)?;
+        let t_us = u64::from(k) * DT_US;
+        f.propagate((rate + bias).into(), t_us)?;
         if k % 20 == 0 {
-            let t_s = f64::from(k) * f64::from(DT_S);
             f.update(&[Measurement::Star(StarMeasurement {
-                q_eci_to_body: truth.to_array(),
-                t_s,
+                q_eci_to_tracker: truth.to_array(),
+                t_us,
             })])?;
         }
     }
     let e = f.estimate().ok_or(FilterError::NotInitialised)?;
     Ok(Summary {
         steps,
-        star_used: f.health().star.used,
+        star_used: f.health().star.fused,
         error_rad: truth.error_from(&Quat::from_array(e.q_eci_to_body)).norm(),
         sigma_rad: e.sigma[0],
     })
@@ -66,24 +68,24 @@ pub fn step_costs(mut now: impl FnMut() -> u32) -> Result<StepCost, FilterError>
     let rate = Vec3::new(0.0, -1.1068e-3, 0.0);
     let mut truth = Quat::IDENTITY;
     let mut f = Mekf::new(FilterConfig::thesis_default()).map_err(|_| FilterError::Numerical)?;
-    f.init(truth.to_array(), [0.0; 3], 0.0)?;
-    let mut t_s = 0.0f64;
-    let step = |f: &mut Mekf, truth: &mut Quat, t_s: &mut f64| -> Result<(), FilterError> {
+    f.init(truth.to_array(), [0.0; 3], 0)?;
+    let mut t_us = 0u64;
+    let step = |f: &mut Mekf, truth: &mut Quat, t_us: &mut u64| -> Result<(), FilterError> {
         *truth = ekf_core::propagate::increment(&rate, DT_S).mul(truth);
-        *t_s += f64::from(DT_S);
-        f.propagate(rate.into(), DT_S)
+        *t_us += DT_US;
+        f.propagate(rate.into(), *t_us)
     };
     for _ in 0..40 {
-        step(&mut f, &mut truth, &mut t_s)?;
+        step(&mut f, &mut truth, &mut t_us)?;
     }
     let t0 = now();
     for _ in 0..20 {
-        step(&mut f, &mut truth, &mut t_s)?;
+        step(&mut f, &mut truth, &mut t_us)?;
     }
     let t1 = now();
     let star = [Measurement::Star(StarMeasurement {
-        q_eci_to_body: truth.to_array(),
-        t_s,
+        q_eci_to_tracker: truth.to_array(),
+        t_us,
     })];
     for _ in 0..20 {
         f.update(&star)?;
@@ -95,7 +97,7 @@ pub fn step_costs(mut now: impl FnMut() -> u32) -> Result<StepCost, FilterError>
         slot: 2,
         dir_sensor: b.into(),
         ref_eci: r.into(),
-        t_s,
+        t_us,
         sigma_rad: None,
     })];
     for _ in 0..20 {

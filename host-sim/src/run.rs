@@ -7,8 +7,8 @@ use std::rc::Rc;
 use std::time::Instant;
 
 use ekf_core::{
-    Arw, DatasheetFigures, FilterConfig, Measurement, Mekf, Rrw, StarMeasurement,
-    VectorMeasurement, VectorNoise, VectorSensorFigures,
+    Arw, DatasheetFigures, FilterConfig, Measurement, Mekf, Rrw, SensorId, StarMeasurement,
+    UpdateReport, VectorMeasurement, VectorNoise, VectorSensorFigures,
 };
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -278,7 +278,12 @@ pub fn filter_config(sc: &Scenario) -> FilterConfig {
         gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(sc.gyro.rrw_deg_s_sqrt_s as f32),
         gyro_initial_bias_deg_s: sc.gyro.initial_bias_deg_s.max(0.01) as f32,
         gyro_range_deg_s: sc.gyro.range_deg_s as f32,
-        star_arcsec_3sigma: sc.star_tracker.accuracy_arcsec_3sigma as f32,
+        star_arcsec_3sigma: [
+            sc.star_tracker.accuracy_arcsec_3sigma as f32,
+            sc.star_tracker.accuracy_arcsec_3sigma as f32,
+            sc.star_tracker.roll_arcsec_3sigma as f32,
+        ],
+        star_dcm_body_to_tracker: rows32(&star_mount(sc)),
         vector_sensors: [
             Some(sun(sc.sun_sensors.mount_rot_y_deg[0])),
             Some(sun(sc.sun_sensors.mount_rot_y_deg[1])),
@@ -294,9 +299,25 @@ pub fn filter_config(sc: &Scenario) -> FilterConfig {
         initial_attitude_deg: sc.filter.initial_attitude_deg as f32,
     };
     let mut cfg = FilterConfig::from_datasheet(&d);
-    cfg.gate_nis = sc.filter.gate_nis as f32;
+    cfg.gate_probability = sc.filter.gate_probability as f32;
     cfg.max_latency_s = sc.filter.max_latency_s as f32;
     cfg
+}
+
+/// The star tracker's mounting, body → tracker.
+pub fn star_mount(sc: &Scenario) -> M3 {
+    let [yaw, pitch, roll] = sc.star_tracker.mount_euler_321_deg.map(f64::to_radians);
+    r1(roll) * r2(pitch) * r3(yaw)
+}
+
+/// The filter the simulator flies: the flight MEKF with 64 gyro samples of history
+/// (0.64 s at 100 Hz, enough for a 0.2 s-late star tracker at any step the scenarios
+/// use).
+pub type FlightFilter = Mekf<64>;
+
+/// Seconds to the filter's µs time stamp.
+fn us(t: f64) -> u64 {
+    ekf_core::time::us_from_secs(t).unwrap_or(0)
 }
 
 fn gyro_range(deg_s: f64) -> GyroRange {
@@ -375,7 +396,13 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     ];
     let sun_mounts = sc.sun_sensors.mount_rot_y_deg.map(|a| r2(a * deg));
     let (arw, rrw) = (sc.gyro.arw_deg_sqrt_s * deg, sc.gyro.rrw_deg_s_sqrt_s * deg);
-    let star_sigma = sc.star_tracker.accuracy_arcsec_3sigma / 3.0 / 3600.0 * deg;
+    // Star-tracker noise per tracker axis (x, y across the boresight, z about it).
+    let star_sigma = V3::new(
+        sc.star_tracker.accuracy_arcsec_3sigma,
+        sc.star_tracker.accuracy_arcsec_3sigma,
+        sc.star_tracker.roll_arcsec_3sigma,
+    ) * (deg / 3.0 / 3600.0);
+    let q_mount = dcm_to_q(&star_mount(sc));
 
     // Devices and the production drivers on them.
     let feed = Rc::new(RefCell::new(AdisFeed::default()));
@@ -424,11 +451,12 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
             } else {
                 QuaternionOrder::ScalarLast
             },
+            body_to_tracker: [q_mount[0], q_mount[1], q_mount[2], q_mount[3]],
             ..StarTrackerConfig::default()
         },
     );
 
-    let mut filter = Mekf::new(filter_config(sc))
+    let mut filter = FlightFilter::with_history(filter_config(sc))
         .map_err(|e| SimError::Filter(format!("configuration: {e:?}")))?;
     let dipole = Dipole::new(
         sc.field.dipole_b0_t,
@@ -541,7 +569,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
                 slot: 2,
                 dir_sensor: sample.mag_t,
                 ref_eci: f32v(&b_ref),
-                t_s: t,
+                t_us: us(t),
                 sigma_rad: Some((sc.magnetometer.noise_t / bn) as f32),
             };
             vectors.push(v);
@@ -576,7 +604,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
                         slot: i as u8,
                         dir_sensor: reading.sun_s,
                         ref_eci: f32v(&sun_dir),
-                        t_s: t,
+                        t_us: us(t),
                         sigma_rad: None,
                     });
                     let m = reading.sun_s.map(f64::from);
@@ -595,9 +623,13 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         }
         // Star tracker: the image taken at `next_image` is delivered `latency` later.
         let mut star = None;
+        let mut star_body = None;
         if sc.star_tracker.enabled && t + 1e-9 >= next_image + latency {
             let q_img = truth_at(&history, next_image).unwrap_or(att.q);
-            let noisy = qmul(&qexp(&(randn3(&mut rng_star) * star_sigma)), &q_img);
+            // Noise in the tracker frame: A(q_meas) = A(δq(n)) C A(q_true).
+            let q_tr = qmul(&q_mount, &q_img);
+            let n = randn3(&mut rng_star).component_mul(&star_sigma);
+            let noisy = qmul(&qexp(&n), &q_tr);
             *solution.borrow_mut() = Some(StarSolution {
                 q: noisy.into(),
                 rate_rad_s: att.w.into(),
@@ -620,35 +652,36 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
                     },
                 );
                 star = Some(StarMeasurement {
-                    q_eci_to_body: a.q_eci_to_body,
-                    t_s: result.epoch_s,
+                    q_eci_to_tracker: a.q_eci_to_tracker,
+                    t_us: us(result.epoch_s),
                 });
+                star_body = Some(a.q_eci_to_body);
             }
             next_image += star_period;
         }
 
         // The filter.
-        if !filter.is_initialised() {
+        if !filter.is_initialised() || filter.reinit_requested() {
+            let first = !filter.is_initialised();
             if let Some(s) = star {
                 filter
-                    .init(s.q_eci_to_body, [0.0; 3], t)
+                    .init_from_star(&s, [0.0; 3])
                     .map_err(|e| SimError::Filter(format!("init: {e:?}")))?;
-                initialised_at = t;
+                if first {
+                    initialised_at = t;
+                }
             } else if let (Some(sun), Some(mag)) = (
                 vectors.iter().find(|v| v.slot < 2),
                 vectors.iter().find(|v| v.slot == 2),
             ) {
-                let pair = [
-                    VectorMeasurement { t_s: t, ..*sun },
-                    VectorMeasurement { t_s: t, ..*mag },
-                ];
-                if filter.init_from_vectors(&pair, [0.0; 3]).is_ok() {
+                let pair = [*sun, *mag];
+                if filter.init_from_vectors(&pair, [0.0; 3]).is_ok() && first {
                     initialised_at = t;
                 }
             }
             // Optionally start further off than the first fix: a random rotation of up to
             // `filter.initial_error_deg` about a uniformly random axis.
-            if filter.is_initialised() && sc.filter.initial_error_deg > 0.0 {
+            if first && filter.is_initialised() && sc.filter.initial_error_deg > 0.0 {
                 let axis = randn3(&mut rng_init).normalize();
                 let angle =
                     rand::Rng::gen_range(&mut rng_init, 0.0..=sc.filter.initial_error_deg) * deg;
@@ -661,26 +694,33 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
                         .init(
                             [q[0] as f32, q[1] as f32, q[2] as f32, q[3] as f32],
                             [0.0; 3],
-                            t,
+                            e.t_us,
                         )
                         .map_err(|e| SimError::Filter(format!("init: {e:?}")))?;
                 }
             }
         } else {
             if let (Some(l), Some(e)) = (logs.as_mut(), filter.estimate()) {
-                residuals(l, t, &e.q_eci_to_body, &vectors, star.as_ref(), &sun_mounts);
+                residuals(
+                    l,
+                    t,
+                    &e.q_eci_to_body,
+                    &vectors,
+                    star_body.as_ref(),
+                    &sun_mounts,
+                );
             }
             filter
-                .propagate(sample.gyro_rad_s, dt as f32)
+                .propagate(sample.gyro_rad_s, us(t))
                 .map_err(|e| SimError::Filter(format!("propagate at {t} s: {e:?}")))?;
             set.extend(vectors.iter().map(|v| Measurement::Vector(*v)));
             if let Some(s) = star {
                 set.push(Measurement::Star(s));
             }
-            filter
+            let report = filter
                 .update(&set)
                 .map_err(|e| SimError::Filter(format!("update at {t} s: {e:?}")))?;
-            acc.nis(&filter, &set);
+            acc.nis(&report);
         }
 
         let bias_eff = gyro_bias + (gyro_sf - M3::identity()) * w_mean;
@@ -734,10 +774,10 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     let wall = started.elapsed().as_secs_f64();
     let h = filter.health();
     let used = PerSensor {
-        star: h.star.used,
-        sun1: h.vector[0].used,
-        sun2: h.vector[1].used,
-        mag: h.vector[2].used,
+        star: h.star.fused,
+        sun1: h.vector[0].fused,
+        sun2: h.vector[1].fused,
+        mag: h.vector[2].fused,
     };
     let gated = PerSensor {
         star: h.star.gated,
@@ -808,7 +848,7 @@ fn residuals(
     t: f64,
     q: &[f32; 4],
     vectors: &[VectorMeasurement],
-    star: Option<&StarMeasurement>,
+    star_body: Option<&[f32; 4]>,
     mounts: &[M3; 2],
 ) {
     let qe = Q::from(q.map(f64::from));
@@ -827,8 +867,8 @@ fn residuals(
             b.dot(&(m * a * r)).clamp(-1.0, 1.0).acos().to_degrees(),
         ));
     }
-    if let Some(s) = star {
-        let qm = Q::from(s.q_eci_to_body.map(f64::from));
+    if let Some(s) = star_body {
+        let qm = Q::from(s.map(f64::from));
         l.residuals
             .push((t, "star", att_error(&qm, &qe).norm().to_degrees()));
     }
@@ -894,21 +934,15 @@ impl Accumulator {
         })
     }
 
-    /// Collect the last NIS of each sensor that was used in this set.
-    fn nis(&mut self, f: &Mekf, set: &[Measurement]) {
-        let h = f.health();
-        for m in set {
-            let (i, s) = match m {
-                Measurement::Star(_) => (0, h.star),
-                Measurement::Vector(v) => (
-                    1 + usize::from(v.slot).min(2),
-                    h.vector[usize::from(v.slot).min(2)],
-                ),
+    /// Collect the NIS of every fused measurement of a set.
+    fn nis(&mut self, report: &UpdateReport) {
+        for s in report.statuses().iter().filter(|s| s.is_fused()) {
+            let i = match s.sensor {
+                SensorId::Star => 0,
+                SensorId::Vector(slot) => 1 + usize::from(slot).min(2),
             };
-            if s.last_nis.is_finite() && s.last_nis <= f.config().gate_nis {
-                self.nis_sum[i] += f64::from(s.last_nis);
-                self.nis_n[i] += 1;
-            }
+            self.nis_sum[i] += f64::from(s.nis);
+            self.nis_n[i] += 1;
         }
     }
 

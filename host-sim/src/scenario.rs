@@ -206,8 +206,15 @@ pub struct StarConfig {
     pub enabled: bool,
     /// Solution rate, Hz.
     pub rate_hz: f64,
-    /// Accuracy per axis, arcsec 3σ.
+    /// Accuracy across the boresight (tracker x and y), arcsec 3σ.
     pub accuracy_arcsec_3sigma: f64,
+    /// Accuracy about the boresight (tracker z, roll), arcsec 3σ. Default 490″: seven
+    /// times the cross-boresight figure, a choice within the 5–10× of real trackers
+    /// (the thesis scenarios use the thesis's isotropic 70″).
+    pub roll_arcsec_3sigma: f64,
+    /// Mounting body → tracker as 3-2-1 Euler angles (yaw, pitch, roll), degrees.
+    /// Default: boresight tilted 30° from body +z about body x.
+    pub mount_euler_321_deg: [f64; 3],
     /// Time from image to delivery, s.
     pub latency_s: f64,
     /// Wire order of the quaternion: scalar first.
@@ -220,6 +227,8 @@ impl Default for StarConfig {
             enabled: true,
             rate_hz: 1.0,
             accuracy_arcsec_3sigma: 70.0,
+            roll_arcsec_3sigma: 490.0,
+            mount_euler_321_deg: [0.0, 0.0, 30.0],
             latency_s: 0.2,
             scalar_first: true,
         }
@@ -230,8 +239,8 @@ impl Default for StarConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FilterTuning {
-    /// χ²(3) gate on the NIS.
-    pub gate_nis: f64,
+    /// Probability of the χ² innovation gate (3 dof star tracker, 2 dof vectors).
+    pub gate_probability: f64,
     /// Initial attitude 1σ, degrees.
     pub initial_attitude_deg: f64,
     /// Oldest measurement applied, s.
@@ -244,9 +253,9 @@ pub struct FilterTuning {
 impl Default for FilterTuning {
     fn default() -> Self {
         FilterTuning {
-            gate_nis: 16.27,
+            gate_probability: 0.999,
             initial_attitude_deg: 5.0,
-            max_latency_s: 1.0,
+            max_latency_s: 0.75,
             initial_error_deg: 0.0,
         }
     }
@@ -338,6 +347,9 @@ impl Scenario {
         };
         s.star_tracker.enabled = star;
         s.star_tracker.latency_s = 0.0;
+        // The thesis's tracker: isotropic 70″, body-aligned.
+        s.star_tracker.roll_arcsec_3sigma = s.star_tracker.accuracy_arcsec_3sigma;
+        s.star_tracker.mount_euler_321_deg = [0.0; 3];
         s.sun_sensors.enabled = sun;
         s.magnetometer.enabled = mag;
         Some(s)
@@ -397,6 +409,13 @@ impl Scenario {
             self.star_tracker.accuracy_arcsec_3sigma,
             "star_tracker.accuracy_arcsec_3sigma",
         )?;
+        pos(
+            self.star_tracker.roll_arcsec_3sigma,
+            "star_tracker.roll_arcsec_3sigma",
+        )?;
+        if !(self.filter.gate_probability > 0.0 && self.filter.gate_probability <= 1.0) {
+            return Err("filter.gate_probability must be in (0, 1]".into());
+        }
         nonneg(self.star_tracker.latency_s, "star_tracker.latency_s")?;
         if self.star_tracker.latency_s > self.filter.max_latency_s {
             return Err("star_tracker.latency_s exceeds filter.max_latency_s".into());

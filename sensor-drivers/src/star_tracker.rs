@@ -83,8 +83,12 @@ impl Default for StarTrackerConfig {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Attitude {
-    /// ECI → body, unit, scalar last, `q4 ≥ 0`.
+    /// ECI → body (the mounting applied), unit, scalar last, `q4 ≥ 0`.
     pub q_eci_to_body: [f32; 4],
+    /// ECI → tracker as reported (order and inverse fixed, normalised), scalar last,
+    /// `q4 ≥ 0`: what a filter that models the tracker's mounting and per-axis noise
+    /// takes.
+    pub q_eci_to_tracker: [f32; 4],
     /// Angular rate in body axes, rad/s.
     pub rate_rad_s: [f32; 3],
 }
@@ -178,8 +182,14 @@ pub fn decode_result<E>(data: &[u8], cfg: &StarTrackerConfig) -> Result<StarResu
         }
         let rate_b = rotate(m_inv, rate).map(|c| c as f32);
         // A rate beyond f32's range is no solution either.
+        let q_et = if q_et[3] < 0.0 {
+            q_et.map(|c| -c)
+        } else {
+            q_et
+        };
         rate_b.iter().all(|c| c.is_finite()).then_some(Attitude {
             q_eci_to_body: q_eb.map(|c| c as f32),
+            q_eci_to_tracker: q_et.map(|c| c as f32),
             rate_rad_s: rate_b,
         })
     } else {

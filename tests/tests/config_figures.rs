@@ -17,7 +17,9 @@ fn thesis_default_figures() {
     // RRW K = 0.00018 °/√s³ taken as σu itself (not K/√3).
     assert!(close(c.gyro.rrw_rad_s_sqrt_s, 0.00018 * PI / 180.0, 1e-6));
     // 70″ 3σ → 1.131e-4 rad (SPEC §4).
-    assert!(close(c.star_sigma_rad, 1.131e-4, 1e-3));
+    for s in c.star.sigma_rad {
+        assert!(close(s, 1.131e-4, 1e-3));
+    }
     // Sun sensors 0.1° rms, mounted R_y(20°) and R_y(160°).
     let s1 = c.vector_sensors[0].unwrap();
     let s2 = c.vector_sensors[1].unwrap();

@@ -71,6 +71,11 @@ pub fn att_error(q_true: &Q64, q_est: &Q64) -> V3 {
     V3::new(d[0], d[1], d[2]) * s
 }
 
+/// Seconds to the filter's µs time stamp.
+pub fn us(t: f64) -> u64 {
+    ekf_core::time::us_from_secs(t).expect("non-negative time")
+}
+
 /// f32 array to f64 quaternion.
 pub fn q64(a: [f32; 4]) -> Q64 {
     Q64::new(a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64)

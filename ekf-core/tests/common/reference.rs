@@ -21,7 +21,9 @@ pub struct RefMekf {
     pub arw: f64,
     pub rrw: f64,
     pub star_sigma: f64,
-    pub gate: f64,
+    /// χ² gates: 3 dof (star tracker), 2 dof (vector sensors).
+    pub gate3: f64,
+    pub gate2: f64,
 }
 
 impl RefMekf {
@@ -43,8 +45,9 @@ impl RefMekf {
             p,
             arw: cfg.gyro.arw_rad_sqrt_s as f64,
             rrw: cfg.gyro.rrw_rad_s_sqrt_s as f64,
-            star_sigma: cfg.star_sigma_rad as f64,
-            gate: cfg.gate_nis as f64,
+            star_sigma: cfg.star.sigma_rad[0] as f64,
+            gate3: ekf_core::chi2_quantile(3, cfg.gate_probability as f64),
+            gate2: ekf_core::chi2_quantile(2, cfg.gate_probability as f64),
         }
     }
 
@@ -101,7 +104,7 @@ impl RefMekf {
         let (mut used, mut gated) = (0, 0);
         for m in ms {
             let mut h = Matrix3x6::zeros();
-            let (resid, r) = match m {
+            let (resid, r, gate) = match m {
                 RefMeas::Star(qm) => {
                     h.fixed_view_mut::<3, 3>(0, 0).copy_from(&M3::identity());
                     {
@@ -110,6 +113,7 @@ impl RefMekf {
                         (
                             V3::new(d[0], d[1], d[2]) * (2.0 / d[3]),
                             self.star_sigma.powi(2),
+                            self.gate3,
                         )
                     }
                 }
@@ -127,6 +131,7 @@ impl RefMekf {
                     (
                         (b - hh * c) * (2.0 / (1.0 + c)),
                         sigma * sigma + 0.25 * tr * tr,
+                        self.gate2,
                     )
                 }
             };
@@ -135,7 +140,7 @@ impl RefMekf {
             let s = h * self.p * h.transpose() + rm;
             let s_inv = s.try_inverse().expect("S invertible");
             let nis = (innov.transpose() * s_inv * innov)[(0, 0)];
-            if nis > self.gate {
+            if nis > gate {
                 gated += 1;
                 continue;
             }

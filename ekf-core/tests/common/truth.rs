@@ -187,7 +187,7 @@ impl Sample {
                     slot: i as u8,
                     dir_sensor: super::v32(&b),
                     ref_eci: super::v32(&sun_eci()),
-                    t_s: self.t,
+                    t_us: super::us(self.t),
                     sigma_rad: None,
                 })
             })
@@ -200,7 +200,7 @@ impl Sample {
             slot: 2,
             dir_sensor: super::v32(&self.mag),
             ref_eci: super::v32(&self.mag_ref),
-            t_s: self.t,
+            t_us: super::us(self.t),
             sigma_rad: None,
         }
     }
