@@ -140,6 +140,9 @@ pub struct Mekf<const H: usize = HISTORY_LEN> {
     q_mount: Quat,
     /// Star-tracker noise in ECI axes is `σ² I` (isotropic tracker).
     star_isotropic: bool,
+    /// [`FilterConfig::max_dt_s`] and [`FilterConfig::max_latency_s`] in µs.
+    max_dt_us: u64,
+    max_latency_us: u64,
     state: Option<State>,
     history: Deque<Step, H>,
     health: Health,
@@ -167,6 +170,8 @@ impl<const H: usize> Mekf<H> {
             gate2,
             q_mount,
             star_isotropic: s[0] == s[1] && s[1] == s[2],
+            max_dt_us: (f64::from(cfg.max_dt_s) * 1e6) as u64,
+            max_latency_us: (f64::from(cfg.max_latency_s) * 1e6) as u64,
             state: None,
             history: Deque::new(),
             health: Health::default(),
@@ -304,15 +309,15 @@ impl<const H: usize> Mekf<H> {
             }
         };
         let gyro = Vec3::from(gyro_rad_s);
-        let max_dt_us = (f64::from(self.cfg.max_dt_s) * 1e6) as u64;
-        if dt_us > max_dt_us {
+        if dt_us > self.max_dt_us {
             st.t_us = t_us;
             st.last_gyro = gyro;
             self.history.clear();
             recover(st, &self.cfg, &mut self.health, RecoveryCause::TimeGap);
             return Ok(());
         }
-        let dt = dt_us as f32 * 1e-6;
+        // dt_us ≤ max_dt_us, far below 2³²: a single-precision conversion.
+        let dt = dt_us as u32 as f32 * 1e-6;
         let omega = gyro - st.bias;
         let dq = propagate::increment(&omega, dt);
         let q1 = renormalise(&dq.mul(&st.q));
@@ -344,8 +349,7 @@ impl<const H: usize> Mekf<H> {
             dt_us: u32::try_from(dt_us).unwrap_or(u32::MAX),
         });
         self.health.propagations = self.health.propagations.wrapping_add(1);
-        self.health.trace_p = trace(&st.p);
-        if !self.health.trace_p.is_finite() {
+        if !cov_finite(&st.p) {
             recover(st, &self.cfg, &mut self.health, RecoveryCause::NonFinite);
         }
         Ok(())
@@ -383,13 +387,25 @@ impl<const H: usize> Mekf<H> {
     /// [`FilterConfig::divergence_gated_in_row`] sets in a row in which every
     /// measurement was gated.
     pub fn update(&mut self, set: &[Measurement]) -> Result<UpdateReport, FilterError> {
+        let mut report = UpdateReport::default();
+        self.update_into(set, &mut report)?;
+        Ok(report)
+    }
+
+    /// [`Mekf::update`] writing its report into `report` (cleared first), so a flight
+    /// loop reuses one report and nothing is copied or zeroed per step.
+    pub fn update_into(
+        &mut self,
+        set: &[Measurement],
+        report: &mut UpdateReport,
+    ) -> Result<(), FilterError> {
+        report.clear();
         if self.state.is_none() {
             return Err(FilterError::NotInitialised);
         }
         if set.len() > MAX_SET {
             return Err(FilterError::SetTooLarge);
         }
-        let mut report = UpdateReport::default();
         let mut dx = [0.0f32; 6];
         let mut any = false;
         let mut last_gated = None;
@@ -474,7 +490,7 @@ impl<const H: usize> Mekf<H> {
             }
             self.health.trace_p = trace(&st.p);
         }
-        Ok(report)
+        Ok(())
     }
 
     /// The current estimate, or `None` before initialisation.
@@ -544,18 +560,23 @@ impl<const H: usize> Mekf<H> {
         Ok(self.q_mount.inverse().mul(&q))
     }
 
-    /// `None` when `t_us` is on time; the window to it when it is late.
-    fn window(&self, st: &State, t_us: u64) -> Result<Option<Window>, FilterError> {
+    /// The age of a tag, µs: 0 when on time (within a quarter step of the clock).
+    fn age_us(&self, st: &State, t_us: u64) -> Result<u64, FilterError> {
         if t_us > st.t_us.saturating_add(st.tol_us) {
             return Err(FilterError::FromTheFuture);
         }
         let age_us = st.t_us.saturating_sub(t_us);
         if age_us <= st.tol_us {
-            return Ok(None);
+            return Ok(0);
         }
-        if age_us as f32 * 1e-6 > self.cfg.max_latency_s {
+        if age_us > self.max_latency_us {
             return Err(FilterError::TooOld);
         }
+        Ok(age_us)
+    }
+
+    /// The window back to a late measurement `age_us` old.
+    fn window(&self, st: &State, age_us: u64) -> Result<Window, FilterError> {
         let mut remaining = age_us;
         let mut delta = Quat::IDENTITY;
         let mut a_end = Mat3::identity();
@@ -565,7 +586,7 @@ impl<const H: usize> Mekf<H> {
                 break;
             }
             let span_us = u64::from(step.dt_us).min(remaining);
-            let span = span_us as f32 * 1e-6;
+            let span = span_us as u32 as f32 * 1e-6;
             let omega = Vec3::from(step.gyro) - st.bias;
             delta = delta.mul(&propagate::increment(&omega, span));
             let a_start = delta.attitude_matrix();
@@ -576,12 +597,12 @@ impl<const H: usize> Mekf<H> {
         if remaining > 0 {
             return Err(FilterError::TooOld);
         }
-        Ok(Some(Window {
+        Ok(Window {
             a_delta: a_end,
             delta,
             w: st.att.transpose() * v,
-            age_s: age_us as f32 * 1e-6,
-        }))
+            age_s: age_us as u32 as f32 * 1e-6,
+        })
     }
 
     fn fuse_star(
@@ -592,7 +613,12 @@ impl<const H: usize> Mekf<H> {
     ) -> Result<FusionStatus, FilterError> {
         let st = self.state.as_ref().ok_or(FilterError::NotInitialised)?;
         let q_b = self.star_body(m)?;
-        let win = self.window(st, m.t_us)?;
+        let age_us = self.age_us(st, m.t_us)?;
+        let win = if age_us > 0 {
+            Some(self.window(st, age_us)?)
+        } else {
+            None
+        };
         let q_b = match &win {
             Some(w) => w.delta.mul(&q_b),
             None => q_b,
@@ -627,9 +653,11 @@ impl<const H: usize> Mekf<H> {
             }
         }
         let gate = self.gate3;
+        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg));
         let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
-        let (p, q_w) = windowed(&st.p, &win, &self.cfg);
-        let out = star_kernel(p, hb.as_ref(), &r, &innov, gate)?;
+        let out = with_window(&mut st.p, q_w.as_ref(), |p| {
+            star_kernel(p, hb.as_ref(), &r, &innov, gate)
+        })?;
         let age_s = win.as_ref().map_or(0.0, |w| w.age_s);
         let mut status = FusionStatus {
             sensor: SensorId::Star,
@@ -642,8 +670,7 @@ impl<const H: usize> Mekf<H> {
             nis: out.nis,
             age_s,
         };
-        if let Some((p_new, corr)) = out.fused {
-            st.p = unwindowed(p_new, &q_w);
+        if let Some(corr) = out.correction {
             for (x, c) in dx.iter_mut().zip(corr.iter()) {
                 *x += c;
             }
@@ -669,13 +696,18 @@ impl<const H: usize> Mekf<H> {
         };
         let b_s = normalize3(&finite3(&m.dir_sensor)?).ok_or(FilterError::ZeroLength)?;
         let r = normalize3(&finite3(&m.ref_eci)?).ok_or(FilterError::ZeroLength)?;
-        let win = self.window(st, m.t_us)?;
+        let age_us = self.age_us(st, m.t_us)?;
+        let win = if age_us > 0 {
+            Some(self.window(st, age_us)?)
+        } else {
+            None
+        };
         let b_body = mounted_to_body(mount, &b_s);
         let b_body = match &win {
             Some(w) => w.a_delta * b_body,
             None => b_body,
         };
-        let b_i = st.att.transpose() * b_body;
+        let b_i = st.att.tr_mul(&b_body);
         let c = r.dot(&b_i);
         if c < -0.995 {
             return Err(FilterError::Unlinearisable);
@@ -689,13 +721,18 @@ impl<const H: usize> Mekf<H> {
         } else {
             2
         };
-        let mut e = Vec3::zeros();
-        e[k] = 1.0;
-        let t1 = r.cross(&e);
+        // t₁ = r × e_k picks two components of r: no arithmetic.
+        let t1 = match k {
+            0 => Vec3::new(0.0, r.z, -r.y),
+            1 => Vec3::new(-r.z, 0.0, r.x),
+            _ => Vec3::new(r.y, -r.x, 0.0),
+        };
         let t2 = r.cross(&t1);
         let l2 = 1.0 - r[k] * r[k];
-        // H rows: t₁ × r = e − r r_k, t₂ × r = t₁.
-        let h = [e - r * r[k], t1];
+        // H rows: t₁ × r = e_k − r r_k, t₂ × r = t₁.
+        let mut h1 = r * (-r[k]);
+        h1[k] += 1.0;
+        let h = [h1, t1];
         let hb = win
             .as_ref()
             .map(|w| [w.w.transpose() * h[0], w.w.transpose() * h[1]]);
@@ -714,9 +751,11 @@ impl<const H: usize> Mekf<H> {
         let lin = 0.25 * tr * tr;
         let r_var = (sigma * sigma + lin) * l2;
         let gate = self.gate2;
-        let (p, q_w) = windowed(&st.p, &win, &self.cfg);
-        let out = vector_kernel(p, &h, hb.as_ref(), r_var, &innov, gate)?;
-        let inv_l = 1.0 / sqrt(l2);
+        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg));
+        let out = with_window(&mut st.p, q_w.as_ref(), |p| {
+            vector_kernel(p, &h, hb.as_ref(), r_var, &innov, gate)
+        })?;
+        let inv_l = rsqrt_near_one(l2);
         let mut status = FusionStatus {
             sensor: SensorId::Vector(m.slot),
             outcome: Outcome::Gated {
@@ -732,8 +771,7 @@ impl<const H: usize> Mekf<H> {
             nis: out.nis,
             age_s: win.as_ref().map_or(0.0, |w| w.age_s),
         };
-        if let Some((p_new, corr)) = out.fused {
-            st.p = unwindowed(p_new, &q_w);
+        if let Some(corr) = out.correction {
             for (x, c) in dx.iter_mut().zip(corr.iter()) {
                 *x += c;
             }
@@ -745,12 +783,12 @@ impl<const H: usize> Mekf<H> {
     }
 }
 
-/// What a fusion kernel found: NIS, diag S, and — when the gate passed — the new
-/// covariance and the state correction.
+/// What a fusion kernel found: NIS, diag S, and — when the gate passed, and the
+/// covariance was updated in place — the state correction.
 struct KernelOut {
     nis: f32,
     s_diag: [f32; 3],
-    fused: Option<(Cov, [f32; 6])>,
+    correction: Option<[f32; 6]>,
 }
 
 /// The star-tracker update, `H = [I, H_β]`, on the (windowed) covariance `p`.
@@ -759,7 +797,7 @@ struct KernelOut {
 /// `P_zz⁺ = M P_zz`, `P_zβ⁺ = M P_zβ` with `M = R S⁻¹`, `P_ββ⁺ = P_ββ − P_zβᵀ S⁻¹ P_zβ`,
 /// and the correction is `[innov − R S⁻¹ innov, P_zβᵀ S⁻¹ innov]`; then back to δx.
 fn star_kernel(
-    p: Cov,
+    p: &mut Cov,
     hb: Option<&Mat3>,
     r: &Mat3,
     innov: &Vec3,
@@ -791,7 +829,7 @@ fn star_kernel(
         return Ok(KernelOut {
             nis,
             s_diag,
-            fused: None,
+            correction: None,
         });
     }
     let m = r * s_inv;
@@ -813,24 +851,20 @@ fn star_kernel(
         }
         None => (az_new, bz_new, dz_a),
     };
+    p.a = a_new;
+    p.b = b_new;
+    p.c = c_new;
     Ok(KernelOut {
         nis,
         s_diag,
-        fused: Some((
-            Cov {
-                a: a_new,
-                b: b_new,
-                c: c_new,
-            },
-            [da.x, da.y, da.z, dz_b.x, dz_b.y, dz_b.z],
-        )),
+        correction: Some([da.x, da.y, da.z, dz_b.x, dz_b.y, dz_b.z]),
     })
 }
 
 /// The vector-sensor update: two rows `H_j = [h_j, hb_j]`, `R = r_var I₂`; a rank-2
 /// symmetric downdate `P ← P − K S Kᵀ = P − K Uᵀ`.
 fn vector_kernel(
-    mut p: Cov,
+    p: &mut Cov,
     h: &[Vec3; 2],
     hb: Option<&[Vec3; 2]>,
     r_var: f32,
@@ -881,7 +915,7 @@ fn vector_kernel(
         return Ok(KernelOut {
             nis,
             s_diag,
-            fused: None,
+            correction: None,
         });
     }
     // K = U S⁻¹.
@@ -913,46 +947,51 @@ fn vector_kernel(
     Ok(KernelOut {
         nis,
         s_diag,
-        fused: Some((p, [da.x, da.y, da.z, db.x, db.y, db.z])),
+        correction: Some([da.x, da.y, da.z, db.x, db.y, db.z]),
     })
 }
 
-/// `P̃ = P − Q_w` for a late measurement (and `Q_w`), or `P` itself.
-fn windowed(p: &Cov, win: &Option<Window>, cfg: &FilterConfig) -> (Cov, Option<Cov>) {
-    match win {
-        None => (*p, None),
-        Some(w) => {
-            let g = cfg.gyro;
-            let (sv2, su2) = (
-                g.arw_rad_sqrt_s * g.arw_rad_sqrt_s,
-                g.rrw_rad_s_sqrt_s * g.rrw_rad_s_sqrt_s,
-            );
-            let t = w.age_s;
-            let q = Cov {
-                a: Mat3::identity() * (sv2 * t + su2 * t * t * t / 3.0),
-                b: w.w * (-0.5 * su2 * t),
-                c: Mat3::identity() * (su2 * t),
-            };
-            (
-                Cov {
-                    a: p.a - q.a,
-                    b: p.b - q.b,
-                    c: p.c - q.c,
-                },
-                Some(q),
-            )
-        }
+/// `Q_w`, the process noise of a late measurement's window (module docs).
+fn window_noise(w: &Window, cfg: &FilterConfig) -> Cov {
+    let g = cfg.gyro;
+    let (sv2, su2) = (
+        g.arw_rad_sqrt_s * g.arw_rad_sqrt_s,
+        g.rrw_rad_s_sqrt_s * g.rrw_rad_s_sqrt_s,
+    );
+    let t = w.age_s;
+    Cov {
+        a: Mat3::identity() * (sv2 * t + su2 * t * t * t / 3.0),
+        b: w.w * (-0.5 * su2 * t),
+        c: Mat3::identity() * (su2 * t),
     }
 }
 
-fn unwindowed(p: Cov, q: &Option<Cov>) -> Cov {
-    match q {
-        None => p,
-        Some(q) => Cov {
-            a: p.a + q.a,
-            b: p.b + q.b,
-            c: p.c + q.c,
-        },
+/// Run `kernel` on P itself (on-time measurement), or on `P̃ = P − Q_w` and set
+/// `P = P̃⁺ + Q_w` if it fused (late measurement). A gated or refused measurement
+/// leaves P exactly as it was.
+fn with_window(
+    p: &mut Cov,
+    q_w: Option<&Cov>,
+    kernel: impl FnOnce(&mut Cov) -> Result<KernelOut, FilterError>,
+) -> Result<KernelOut, FilterError> {
+    match q_w {
+        None => kernel(p),
+        Some(q) => {
+            let mut pt = Cov {
+                a: p.a - q.a,
+                b: p.b - q.b,
+                c: p.c - q.c,
+            };
+            let out = kernel(&mut pt)?;
+            if out.correction.is_some() {
+                *p = Cov {
+                    a: pt.a + q.a,
+                    b: pt.b + q.b,
+                    c: pt.c + q.c,
+                };
+            }
+            Ok(out)
+        }
     }
 }
 
@@ -1003,25 +1042,40 @@ fn ceiling(p: &mut Cov, ceil: &[f32; 2]) -> u32 {
 
 /// After an update: every diagonal element finite and positive, raised to its floor.
 fn condition(p: &mut Cov, floor: &[f32; 2], health: &mut Health) -> Result<(), RecoveryCause> {
-    for i in 0..3 {
-        for (m, f) in [(&mut p.a, floor[0]), (&mut p.c, floor[1])] {
-            let d = m[(i, i)];
-            if !d.is_finite() {
-                return Err(RecoveryCause::NonFinite);
-            }
-            if d <= 0.0 {
-                return Err(RecoveryCause::NotPositiveDefinite);
-            }
-            if d < f {
-                m[(i, i)] = f;
-                health.floors_applied = health.floors_applied.wrapping_add(1);
-            }
-        }
-    }
-    if !p.b.iter().all(|c| c.is_finite()) {
+    if !cov_finite(p) {
         return Err(RecoveryCause::NonFinite);
     }
+    for i in 0..3 {
+        let (a, c) = (p.a[(i, i)], p.c[(i, i)]);
+        if a <= 0.0 || c <= 0.0 {
+            return Err(RecoveryCause::NotPositiveDefinite);
+        }
+        if a < floor[0] {
+            p.a[(i, i)] = floor[0];
+            health.floors_applied = health.floors_applied.wrapping_add(1);
+        }
+        if c < floor[1] {
+            p.c[(i, i)] = floor[1];
+            health.floors_applied = health.floors_applied.wrapping_add(1);
+        }
+    }
     Ok(())
+}
+
+/// True when no element of P is NaN or ±Inf. With an FPU: the sum of the entries
+/// (each far below 1e38) is finite exactly when every entry is — 20 additions and one
+/// test. In soft float an addition costs ~100 instructions, so the exponent fields are
+/// tested as integers instead.
+fn cov_finite(p: &Cov) -> bool {
+    #[cfg(any(target_abi = "eabihf", not(target_arch = "arm")))]
+    {
+        (p.a.sum() + p.b.sum() + p.c.sum()).is_finite()
+    }
+    #[cfg(not(any(target_abi = "eabihf", not(target_arch = "arm"))))]
+    {
+        let ok = |m: &Mat3| m.iter().all(|c| c.to_bits() & 0x7f80_0000 != 0x7f80_0000);
+        ok(&p.a) && ok(&p.b) && ok(&p.c)
+    }
 }
 
 /// The recovery path: P back to P₀ (the attitude and bias estimates are kept),
@@ -1046,7 +1100,11 @@ fn recover(st: &mut State, cfg: &FilterConfig, health: &mut Health, cause: Recov
 fn reset(st: &mut State, dx: &[f32; 6]) {
     let (da, db) = split(dx);
     let half = da * 0.5;
-    let q = st.q.mul(&Quat { v: half, w: 1.0 });
+    // q ⊗ [h, 1] = [q4 h + q₁:₃ − q₁:₃ × h, q4 − q₁:₃·h] (Quat::mul with p = q).
+    let q = Quat {
+        v: st.q.v + half * st.q.w - st.q.v.cross(&half),
+        w: st.q.w - st.q.v.dot(&half),
+    };
     let k = 1.0 / sqrt(1.0 + half.norm_squared());
     st.q = Quat {
         v: q.v * k,
@@ -1133,6 +1191,17 @@ fn split(dx: &[f32; 6]) -> (Vec3, Vec3) {
         Vec3::new(dx[0], dx[1], dx[2]),
         Vec3::new(dx[3], dx[4], dx[5]),
     )
+}
+
+/// `1/√x` for `x` in [2/3, 1] (the tangent basis length²): the first-order guess
+/// `(3 − x)/2` and three Newton steps (relative error 5 %, 2e-5, then below f32
+/// resolution) — no square root or division, for the telemetry scaling only.
+fn rsqrt_near_one(x: f32) -> f32 {
+    let mut r = 1.5 - 0.5 * x;
+    r *= 1.5 - 0.5 * x * r * r;
+    r *= 1.5 - 0.5 * x * r * r;
+    r *= 1.5 - 0.5 * x * r * r;
+    r
 }
 
 /// One Newton step towards unit norm, `q (3 − |q|²)/2`: exact to O((|q|² − 1)²), and a

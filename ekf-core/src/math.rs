@@ -17,19 +17,26 @@ pub fn cross_matrix(v: &Vec3) -> Mat3 {
     Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// The unit vector along `v`, or `None` if `v` is zero or not finite. Divides by the
-/// largest component first so that no finite input overflows or underflows.
+/// The unit vector along `v`, or `None` if `v` is zero or not finite. A vector whose
+/// largest component lies outside [1e-18, 1e18] (where `|v|²` would overflow or lose
+/// digits) is first divided by that component, so no finite input overflows.
 #[must_use]
 pub fn normalize3(v: &Vec3) -> Option<Vec3> {
     if !v.iter().all(|c| c.is_finite()) {
         return None;
     }
-    let m = v.iter().fold(0.0f32, |m, c| m.max(libm::fabsf(*c)));
+    let (x, y, z) = (libm::fabsf(v.x), libm::fabsf(v.y), libm::fabsf(v.z));
+    let m = if x > y { x } else { y };
+    let m = if m > z { m } else { z };
     if m == 0.0 {
         return None;
     }
-    let s = v / m;
-    Some(s / libm::sqrtf(s.norm_squared()))
+    let s = if (1e-18..=1e18).contains(&m) {
+        *v
+    } else {
+        v / m
+    };
+    Some(s * (1.0 / sqrt(s.norm_squared())))
 }
 
 /// A matrix from a row-major array.
@@ -64,7 +71,7 @@ pub fn spd_inverse3(s: &Mat3) -> Option<Mat3> {
 /// Soft-float targets keep `libm`, whose integer loop is cheaper there than any
 /// soft-float Newton iteration. Non-positive and non-finite inputs go to `libm`.
 #[must_use]
-#[inline]
+#[inline(always)]
 pub fn sqrt(x: f32) -> f32 {
     #[cfg(any(target_abi = "eabihf", not(target_arch = "arm")))]
     {

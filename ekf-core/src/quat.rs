@@ -2,7 +2,7 @@
 //! scalar last, `q` rotates ECI into the body frame, and `⊗` is ordered so that
 //! `A(p ⊗ q) = A(p) A(q)`.
 
-use crate::math::{Mat3, Vec3, cross_matrix, normalize3};
+use crate::math::{Mat3, Vec3, normalize3};
 
 /// A rotation quaternion `[q1, q2, q3, q4] = [e·sin(θ/2), cos(θ/2)]`, scalar last.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -61,22 +61,30 @@ impl Quat {
     }
 
     /// The unit quaternion along `self`, or `None` for a zero or non-finite input.
-    /// Scales by the largest component first, so no finite input overflows.
+    /// Scales by the largest component first when it lies outside [1e-18, 1e18], so no
+    /// finite input overflows.
     #[must_use]
     pub fn normalized(&self) -> Option<Quat> {
         if !self.is_finite() {
             return None;
         }
-        let m = self
-            .v
-            .iter()
-            .fold(libm::fabsf(self.w), |m, c| m.max(libm::fabsf(*c)));
+        let mut m = libm::fabsf(self.w);
+        for c in self.v.iter() {
+            let a = libm::fabsf(*c);
+            if a > m {
+                m = a;
+            }
+        }
         if m == 0.0 {
             return None;
         }
-        let (v, w) = (self.v / m, self.w / m);
-        let n = libm::sqrtf(v.norm_squared() + w * w);
-        Some(Quat { v: v / n, w: w / n })
+        let (v, w) = if (1e-18..=1e18).contains(&m) {
+            (self.v, self.w)
+        } else {
+            (self.v / m, self.w / m)
+        };
+        let k = 1.0 / crate::math::sqrt(v.norm_squared() + w * w);
+        Some(Quat { v: v * k, w: w * k })
     }
 
     /// The same rotation with the scalar part made non-negative.
@@ -96,9 +104,24 @@ impl Quat {
     /// mapping ECI vectors into the body frame.
     #[must_use]
     pub fn attitude_matrix(&self) -> Mat3 {
-        let e = self.v;
-        Mat3::identity() * (self.w * self.w - e.norm_squared()) + e * e.transpose() * 2.0
-            - cross_matrix(&e) * (2.0 * self.w)
+        // The same expression written out element by element (no temporaries).
+        let (x, y, z, w) = (self.v.x, self.v.y, self.v.z, self.w);
+        let (x2, y2, z2) = (x + x, y + y, z + z);
+        let (xx, yy, zz) = (x * x2, y * y2, z * z2);
+        let (xy, xz, yz) = (x * y2, x * z2, y * z2);
+        let (wx, wy, wz) = (w * x2, w * y2, w * z2);
+        let d = w * w - x * x - y * y - z * z;
+        Mat3::new(
+            d + xx,
+            xy + wz,
+            xz - wy,
+            xy - wz,
+            d + yy,
+            yz + wx,
+            xz + wy,
+            yz - wx,
+            d + zz,
+        )
     }
 
     /// `Ξ(q)₁:₃ δα = (q4 I + [q₁:₃×]) δα` and `Ξ(q)₄ δα = −q₁:₃ · δα`: the quaternion

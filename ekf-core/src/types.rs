@@ -171,6 +171,13 @@ impl UpdateReport {
         &self.entries[..usize::from(self.len)]
     }
 
+    pub(crate) fn clear(&mut self) {
+        self.len = 0;
+        self.fused = 0;
+        self.gated = 0;
+        self.invalid = 0;
+    }
+
     pub(crate) fn push(&mut self, s: FusionStatus) {
         match s.outcome {
             Outcome::Fused { .. } => self.fused += 1,
@@ -256,7 +263,8 @@ pub struct Health {
     pub star: SensorHealth,
     /// Vector sensors by slot.
     pub vector: [SensorHealth; MAX_VECTOR_SENSORS],
-    /// Trace of P after the last step (rad² + (rad/s)², mixed units: a size figure).
+    /// Trace of P after the last update, initialisation or recovery (rad² + (rad/s)²,
+    /// mixed units: a size figure).
     pub trace_p: f32,
     /// Times a diagonal element of P was raised to its floor.
     pub floors_applied: u32,

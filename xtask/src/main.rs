@@ -5,6 +5,14 @@
 //!   `-Z build-std=core`), measured with `llvm-size` on the library's object code
 //!   (profile `size`: release without LTO), and of the linked `firmware-stm32` image.
 //! - `qemu`: build `firmware-stm32` and run it on QEMU's netduinoplus2 (STM32F405).
+//! - `record-inputs`: fly `thesis-4` for 60 s in `host-sim` and store what the drivers
+//!   decoded as `ekf-bench/data/thesis4-60s.bin`, the benchmark's recorded inputs.
+//! - `bench [--check]`: build `ekf-bench` for Cortex-M4F and Cortex-M0, count
+//!   instructions under QEMU, measure the worst stack of a step and the sizes, and
+//!   write `BENCHMARKS.md`; with `--check`, write nothing and fail if any instruction
+//!   count grew by more than 2 % over the committed `BENCHMARKS.md`.
+
+mod bench;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -14,9 +22,11 @@ fn main() -> ExitCode {
     let result = match task.as_deref() {
         Some("size") => size(),
         Some("qemu") => qemu(),
+        Some("record-inputs") => bench::record_inputs(),
+        Some("bench") => bench::bench(std::env::args().any(|a| a == "--check")),
         _ => {
             eprintln!(
-                "usage: cargo xtask <size|qemu>\n  size  flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu  run firmware-stm32 under qemu-system-arm (netduinoplus2)"
+                "usage: cargo xtask <size|qemu|record-inputs|bench [--check]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32 under qemu-system-arm (netduinoplus2)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md"
             );
             return ExitCode::from(2);
         }
@@ -30,14 +40,14 @@ fn main() -> ExitCode {
     }
 }
 
-fn root() -> PathBuf {
+pub(crate) fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("xtask sits in the workspace")
         .to_path_buf()
 }
 
-fn run(cmd: &mut Command) -> Result<String, String> {
+pub(crate) fn run(cmd: &mut Command) -> Result<String, String> {
     let out = cmd
         .current_dir(root())
         .output()
@@ -51,7 +61,7 @@ fn run(cmd: &mut Command) -> Result<String, String> {
     Ok(String::from_utf8_lossy(&out.stdout).into_owned())
 }
 
-fn llvm_size() -> Result<PathBuf, String> {
+pub(crate) fn llvm_size() -> Result<PathBuf, String> {
     let sysroot = run(Command::new("rustc").args(["--print", "sysroot"]))?;
     let host = run(Command::new("rustc").args(["--print", "host-tuple"]))?;
     let p = Path::new(sysroot.trim())
@@ -69,7 +79,7 @@ fn llvm_size() -> Result<PathBuf, String> {
 }
 
 /// (text, data, bss) summed over the objects of an archive or one ELF file.
-fn sizes(llvm_size: &Path, file: &Path) -> Result<(u64, u64, u64), String> {
+pub(crate) fn sizes(llvm_size: &Path, file: &Path) -> Result<(u64, u64, u64), String> {
     let out = run(Command::new(llvm_size).arg("-t").arg(file))?;
     let line = out
         .lines()

@@ -1,0 +1,39 @@
+//! The stack probe: runs only the flight filter's steps over the recording (and an
+//! every-sensor step) on a freshly painted stack (cortex-m-rt `paint-stack`), records
+//! the stack pointer it started from in `PROBE_SP`, sets `PROBE_DONE` and idles.
+//! `cargo xtask bench` then dumps RAM through the QEMU monitor: the lowest word no
+//! longer holding the paint, below `PROBE_SP`, is the deepest the steps went.
+#![cfg_attr(target_os = "none", no_std, no_main)]
+#![forbid(unsafe_code)]
+
+use core::sync::atomic::{AtomicU32, Ordering};
+
+/// Stack pointer when the probe started.
+pub static PROBE_SP: AtomicU32 = AtomicU32::new(0);
+/// 1 once the probe has finished; 2 if it failed.
+pub static PROBE_DONE: AtomicU32 = AtomicU32::new(0);
+
+#[cfg(target_os = "none")]
+mod target {
+    use super::{Ordering, PROBE_DONE, PROBE_SP};
+    use cortex_m_rt::entry;
+    use panic_halt as _;
+
+    #[entry]
+    fn main() -> ! {
+        PROBE_SP.store(cortex_m::register::msp::read(), Ordering::SeqCst);
+        let ok = ekf_bench::bench::flight_only().is_some();
+        PROBE_DONE.store(if ok { 1 } else { 2 }, Ordering::SeqCst);
+        loop {
+            cortex_m::asm::wfi();
+        }
+    }
+}
+
+#[cfg(not(target_os = "none"))]
+fn main() {
+    let ok = ekf_bench::bench::flight_only().is_some();
+    PROBE_DONE.store(if ok { 1 } else { 2 }, Ordering::SeqCst);
+    let _ = PROBE_SP.load(Ordering::SeqCst);
+    println!("the stack probe runs on the target: cargo xtask bench");
+}

@@ -1,0 +1,105 @@
+//! Runs the benchmark and prints one `key value` line per figure, in instructions, then
+//! exits. On the target (QEMU netduinoplus2 with `-icount shift=0`, where one instruction
+//! advances the virtual clock by 1 ns) the clock is SysTick on the core clock, calibrated
+//! against `cortex_m::asm::delay`, whose instruction count is known exactly. Built for
+//! the host it prints nanoseconds instead.
+#![cfg_attr(target_os = "none", no_std, no_main)]
+#![forbid(unsafe_code)]
+
+use ekf_bench::bench::{Figures, RATES_DEG_S};
+
+fn report(
+    unit: &dyn Fn(u64) -> u64,
+    print: &mut dyn FnMut(&str, &str, u64),
+    f: &Figures,
+    name: &str,
+) {
+    print(name, "propagate", unit(f.propagate.mean()));
+    print(name, "update_star", unit(f.star.mean()));
+    print(name, "update_sun", unit(f.sun.mean()));
+    print(name, "update_mag", unit(f.mag.mean()));
+    print(name, "step_mean", unit(f.step.mean()));
+    print(name, "step_max", unit(u64::from(f.step.max)));
+    print(name, "step_worst", unit(f.worst.mean()));
+    for (i, r) in f.rates.iter().enumerate() {
+        let key = [
+            "propagate_0.06dps",
+            "propagate_1dps",
+            "propagate_2dps",
+            "propagate_10dps",
+        ][i];
+        let _ = RATES_DEG_S[i];
+        print(name, key, unit(r.mean()));
+    }
+    print(name, "steps_timed", u64::from(f.step.n));
+}
+
+#[cfg(target_os = "none")]
+mod target {
+    use cortex_m::peripheral::{SYST, syst::SystClkSource};
+    use cortex_m_rt::entry;
+    use cortex_m_semihosting::{debug, hprintln};
+    use ekf_bench::bench::{self, Clock};
+    use panic_halt as _;
+
+    /// SysTick (24-bit down-counter) as an up-counting tick.
+    fn ticks() -> u32 {
+        0x00FF_FFFF - SYST::get_current()
+    }
+
+    #[entry]
+    fn main() -> ! {
+        let Some(p) = cortex_m::Peripherals::take() else {
+            debug::exit(debug::EXIT_FAILURE);
+            loop {}
+        };
+        let mut syst = p.SYST;
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(0x00FF_FFFF);
+        syst.clear_current();
+        syst.enable_counter();
+        let a = ticks();
+        cortex_m::asm::delay(ekf_bench::CAL_LOOPS);
+        let cal = u64::from(ticks().wrapping_sub(a) & 0x00FF_FFFF).max(1);
+        let unit = move |t: u64| (t * ekf_bench::CAL_INSTRUCTIONS + cal / 2) / cal;
+        let mut clock = Clock::new(ticks, 0x00FF_FFFF);
+        let mut print = |name: &str, key: &str, v: u64| hprintln!("{}.{} {}", name, key, v);
+        hprintln!("calibration_ticks {}", cal);
+        hprintln!("size_of_mekf {}", core::mem::size_of::<ekf_core::Mekf>());
+        match bench::run(&mut clock) {
+            Some((fl, de)) => {
+                super::report(&unit, &mut print, &fl, "flight");
+                super::report(&unit, &mut print, &de, "dense");
+                hprintln!("done");
+                debug::exit(debug::EXIT_SUCCESS);
+            }
+            None => {
+                hprintln!("benchmark failed: recording missing or refused");
+                debug::exit(debug::EXIT_FAILURE);
+            }
+        }
+        loop {
+            cortex_m::asm::wfi();
+        }
+    }
+}
+
+#[cfg(not(target_os = "none"))]
+fn main() {
+    use ekf_bench::bench::{self, Clock};
+    let start = std::time::Instant::now();
+    let mut clock = Clock::new(|| start.elapsed().as_nanos() as u32, u32::MAX);
+    let unit = |t: u64| t;
+    let mut print = |name: &str, key: &str, v: u64| println!("{name}.{key}_ns {v}");
+    println!("size_of_mekf {}", core::mem::size_of::<ekf_core::Mekf>());
+    match bench::run(&mut clock) {
+        Some((fl, de)) => {
+            report(&unit, &mut print, &fl, "flight");
+            report(&unit, &mut print, &de, "dense");
+        }
+        None => {
+            eprintln!("benchmark failed: recording missing or refused");
+            std::process::exit(1);
+        }
+    }
+}

@@ -1,0 +1,594 @@
+//! `cargo xtask record-inputs` and `cargo xtask bench [--check]`.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::io::{Read, Write};
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::{llvm_size, root, run, sizes};
+
+/// The recording the benchmark reads.
+const RECORDING: &str = "ekf-bench/data/thesis4-60s.bin";
+/// Steps of the recording (60 s at 20 Hz, plus step 0).
+const STEPS: usize = 1201;
+/// f32 words per step record after the flags word.
+const WORDS: usize = 26;
+/// The paint cortex-m-rt's `paint-stack` leaves on unused stack.
+const PAINT: u32 = 0xCCCC_CCCC;
+/// STM32F405 SRAM (the `memory.x` of `ekf-bench`).
+const RAM_START: u32 = 0x2000_0000;
+const RAM_LEN: u32 = 128 * 1024;
+/// A committed count may grow by this fraction before `--check` fails.
+const TOLERANCE: f64 = 0.02;
+
+const TARGETS: [(&str, &str, &str); 2] = [
+    ("m4", "thumbv7em-none-eabihf", "Cortex-M4F"),
+    ("m0", "thumbv6m-none-eabi", "Cortex-M0"),
+];
+
+/// Fly `thesis-4` for 60 s (seed 1) and store what the drivers decoded.
+pub fn record_inputs() -> Result<(), String> {
+    let out = root().join("target/bench-record");
+    run(Command::new("cargo")
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "-p",
+            "host-sim",
+            "--",
+            "run",
+            "--scenario",
+            "thesis-4",
+            "--duration",
+            "60",
+            "--seed",
+            "1",
+            "--out",
+        ])
+        .arg(&out))?;
+    let csv = fs::read_to_string(out.join("measurements.csv"))
+        .map_err(|e| format!("measurements.csv: {e}"))?;
+    let mut flags = vec![0u32; STEPS];
+    let mut words = vec![[0f32; WORDS]; STEPS];
+    for (n, line) in csv.lines().enumerate().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        if c.len() != 9 {
+            return Err(format!(
+                "measurements.csv line {}: {} fields",
+                n + 1,
+                c.len()
+            ));
+        }
+        let num = |i: usize| -> Result<f32, String> {
+            c[i].parse::<f32>()
+                .map_err(|e| format!("measurements.csv line {} field {}: {e}", n + 1, i + 1))
+        };
+        let t: f64 = c[0]
+            .parse()
+            .map_err(|e| format!("measurements.csv line {}: time: {e}", n + 1))?;
+        let k = (t / 0.05).round() as usize;
+        if k >= STEPS {
+            continue;
+        }
+        let (bit, at, with_ref, count) = match c[1] {
+            "gyro" => (1, 0, false, 3),
+            "mag" => (2, 3, true, 3),
+            "sun1" => (4, 9, true, 3),
+            "sun2" => (8, 15, true, 3),
+            "star" => (16, 21, false, 4),
+            other => return Err(format!("measurements.csv line {}: sensor {other}", n + 1)),
+        };
+        flags[k] |= bit;
+        for i in 0..count {
+            words[k][at + i] = num(2 + i)?;
+        }
+        if with_ref {
+            for i in 0..3 {
+                words[k][at + 3 + i] = num(6 + i)?;
+            }
+        }
+    }
+    let mut bytes = Vec::with_capacity(8 + STEPS * 4 * (WORDS + 1));
+    bytes.extend_from_slice(b"EKFB");
+    bytes.extend_from_slice(&(STEPS as u32).to_le_bytes());
+    for k in 0..STEPS {
+        bytes.extend_from_slice(&flags[k].to_le_bytes());
+        for w in words[k] {
+            bytes.extend_from_slice(&w.to_le_bytes());
+        }
+    }
+    let path = root().join(RECORDING);
+    fs::write(&path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    println!(
+        "wrote {} ({} steps, {} B)",
+        path.display(),
+        STEPS,
+        bytes.len()
+    );
+    Ok(())
+}
+
+fn tool(name: &str) -> Result<PathBuf, String> {
+    let p = llvm_size()?.with_file_name(name);
+    if p.exists() {
+        Ok(p)
+    } else {
+        Err(format!(
+            "{} not found: add the llvm-tools component",
+            p.display()
+        ))
+    }
+}
+
+fn qemu_command(elf: &Path) -> Command {
+    let mut c = Command::new("qemu-system-arm");
+    c.args([
+        "-cpu",
+        "cortex-m4",
+        "-machine",
+        "netduinoplus2",
+        "-nographic",
+        // One virtual nanosecond per instruction: SysTick counts instructions.
+        "-icount",
+        "shift=0",
+        "-semihosting-config",
+        "enable=on,target=native",
+        "-kernel",
+    ])
+    .arg(elf)
+    .current_dir(root());
+    c
+}
+
+fn missing_qemu() -> String {
+    "qemu-system-arm not found: apt-get install qemu-system-arm (QEMU ≥ 7.2, for the netduinoplus2 board)".into()
+}
+
+/// Run the benchmark ELF; its `key value` lines.
+fn counts(elf: &Path) -> Result<BTreeMap<String, u64>, String> {
+    let mut child = qemu_command(elf)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|_| missing_qemu())?;
+    let status = wait(&mut child, Duration::from_secs(600))?;
+    let mut out = String::new();
+    if let Some(mut s) = child.stdout.take() {
+        let _ = s.read_to_string(&mut out);
+    }
+    if !status || !out.lines().any(|l| l == "done") {
+        return Err(format!("{} did not finish:\n{out}", elf.display()));
+    }
+    let mut m = BTreeMap::new();
+    for line in out.lines() {
+        if let Some((k, v)) = line.split_once(' ')
+            && let Ok(v) = v.trim().parse::<u64>()
+        {
+            m.insert(k.to_string(), v);
+        }
+    }
+    Ok(m)
+}
+
+fn wait(child: &mut Child, limit: Duration) -> Result<bool, String> {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().map_err(|e| e.to_string())? {
+            return Ok(s.success());
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            return Err("QEMU run timed out".into());
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Address of the first symbol whose name contains `name`.
+fn symbol(nm: &Path, elf: &Path, name: &str) -> Result<u32, String> {
+    let out = run(Command::new(nm).arg(elf))?;
+    out.lines()
+        .filter_map(|l| {
+            let mut it = l.split_whitespace();
+            let addr = it.next()?;
+            let _kind = it.next()?;
+            let sym = it.next()?;
+            (sym.contains(name)).then(|| u32::from_str_radix(addr, 16).ok())?
+        })
+        .next()
+        .ok_or(format!("symbol {name} not in {}", elf.display()))
+}
+
+/// Send one monitor command and read up to the next prompt.
+fn monitor(s: &mut UnixStream, cmd: &str) -> Result<String, String> {
+    if !cmd.is_empty() {
+        s.write_all(format!("{cmd}\n").as_bytes())
+            .map_err(|e| e.to_string())?;
+    }
+    let mut acc = Vec::new();
+    let mut buf = [0u8; 512];
+    let start = Instant::now();
+    while !String::from_utf8_lossy(&acc).contains("(qemu) ") {
+        if start.elapsed() > Duration::from_secs(20) {
+            return Err(format!("QEMU monitor did not answer `{cmd}`"));
+        }
+        match s.read(&mut buf) {
+            Ok(0) => return Err("QEMU monitor closed".into()),
+            Ok(n) => acc.extend_from_slice(&buf[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+    Ok(String::from_utf8_lossy(&acc).into_owned())
+}
+
+/// Deepest stack of the probe's steps, bytes.
+fn stack_probe(elf: &Path, tag: &str) -> Result<u64, String> {
+    let nm = tool("llvm-nm")?;
+    let sp_addr = symbol(&nm, elf, "PROBE_SP")?;
+    let done_addr = symbol(&nm, elf, "PROBE_DONE")?;
+    let dir = root().join("target/bench");
+    fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let sock = dir.join(format!("monitor-{tag}.sock"));
+    let dump = dir.join(format!("ram-{tag}.bin"));
+    let _ = fs::remove_file(&sock);
+    let _ = fs::remove_file(&dump);
+    let mut child = qemu_command(elf)
+        .arg("-monitor")
+        .arg(format!("unix:{},server=on,wait=off", sock.display()))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .map_err(|_| missing_qemu())?;
+    let result = (|| {
+        let start = Instant::now();
+        let mut s = loop {
+            if let Ok(s) = UnixStream::connect(&sock) {
+                break s;
+            }
+            if start.elapsed() > Duration::from_secs(20) {
+                return Err("QEMU monitor socket did not appear".to_string());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        s.set_read_timeout(Some(Duration::from_millis(200)))
+            .map_err(|e| e.to_string())?;
+        monitor(&mut s, "")?;
+        loop {
+            let r = monitor(&mut s, &format!("xp /1wx {done_addr:#x}"))?;
+            let v = r
+                .lines()
+                .find_map(|l| l.split(": ").nth(1))
+                .and_then(|v| u32::from_str_radix(v.trim().trim_start_matches("0x"), 16).ok());
+            match v {
+                Some(1) => break,
+                Some(2) => return Err("the stack probe's filter run failed".into()),
+                _ => {}
+            }
+            if start.elapsed() > Duration::from_secs(300) {
+                return Err("the stack probe did not finish".into());
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        monitor(
+            &mut s,
+            &format!(
+                "pmemsave {RAM_START:#x} {RAM_LEN:#x} \"{}\"",
+                dump.display()
+            ),
+        )?;
+        let _ = s.write_all(b"quit\n");
+        Ok(())
+    })();
+    let _ = wait(&mut child, Duration::from_secs(20));
+    result?;
+    let ram = fs::read(&dump).map_err(|e| format!("{}: {e}", dump.display()))?;
+    let word = |addr: u32| -> u32 {
+        let o = (addr - RAM_START) as usize;
+        u32::from_le_bytes([ram[o], ram[o + 1], ram[o + 2], ram[o + 3]])
+    };
+    let sp = word(sp_addr);
+    if !(RAM_START..RAM_START + RAM_LEN).contains(&sp) {
+        return Err(format!("probe stack pointer {sp:#x} outside RAM"));
+    }
+    // The lowest word below the probe's start that lost its paint.
+    let mut low = sp;
+    let mut a = sp;
+    while a > RAM_START + 4 {
+        a -= 4;
+        if word(a) != PAINT {
+            low = a;
+        }
+        // Stop after 4 KiB of untouched paint below the lowest use.
+        if low - a > 4096 {
+            break;
+        }
+    }
+    Ok(u64::from(sp - low))
+}
+
+fn ekf_core_text(target: &str) -> Result<u64, String> {
+    let mut cmd = Command::new("cargo");
+    if target.starts_with("msp430") {
+        cmd.args(["+nightly", "build", "-Z", "build-std=core"]);
+    } else {
+        cmd.arg("build");
+    }
+    cmd.args([
+        "--quiet",
+        "--profile",
+        "size",
+        "--target",
+        target,
+        "-p",
+        "ekf-core",
+    ]);
+    run(&mut cmd)?;
+    let lib = root()
+        .join("target")
+        .join(target)
+        .join("size/libekf_core.rlib");
+    Ok(sizes(&llvm_size()?, &lib)?.0)
+}
+
+fn first_line(cmd: &mut Command) -> String {
+    run(cmd)
+        .ok()
+        .and_then(|s| s.lines().next().map(str::to_string))
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Parse the `<!-- counts … -->` block of a BENCHMARKS.md.
+fn committed(text: &str) -> BTreeMap<String, u64> {
+    let mut m = BTreeMap::new();
+    let mut inside = false;
+    for line in text.lines() {
+        if line.starts_with("<!-- counts") {
+            inside = true;
+        } else if line.starts_with("-->") {
+            inside = false;
+        } else if inside
+            && let Some((k, v)) = line.split_once(' ')
+            && let Ok(v) = v.parse()
+        {
+            m.insert(k.to_string(), v);
+        }
+    }
+    m
+}
+
+/// Every figure: instruction counts per target (`m4.flight.step_mean`, …), stack and
+/// sizes.
+fn measure() -> Result<BTreeMap<String, u64>, String> {
+    let mut all = BTreeMap::new();
+    for (tag, target, _) in TARGETS {
+        run(Command::new("cargo").args([
+            "build",
+            "--quiet",
+            "--release",
+            "-p",
+            "ekf-bench",
+            "--target",
+            target,
+        ]))?;
+        let dir = root().join("target").join(target).join("release");
+        println!("counting instructions on {target} under QEMU …");
+        for (k, v) in counts(&dir.join("ekf-bench"))? {
+            if k != "calibration_ticks" {
+                all.insert(format!("{tag}.{k}"), v);
+            }
+        }
+        println!("measuring the worst stack of a step on {target} …");
+        all.insert(
+            format!("{tag}.stack_step"),
+            stack_probe(&dir.join("stack-probe"), tag)?,
+        );
+    }
+    for (tag, target) in [
+        ("m4", "thumbv7em-none-eabihf"),
+        ("m0", "thumbv6m-none-eabi"),
+        ("msp430", "msp430-none-elf"),
+    ] {
+        all.insert(format!("{tag}.ekf_core_text"), ekf_core_text(target)?);
+    }
+    Ok(all)
+}
+
+pub fn bench(check: bool) -> Result<(), String> {
+    let path = root().join("BENCHMARKS.md");
+    let now = measure()?;
+    if check {
+        let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let old = committed(&text);
+        if old.is_empty() {
+            return Err("BENCHMARKS.md has no counts block".into());
+        }
+        let mut failed = Vec::new();
+        for (k, &was) in &old {
+            let counted = k.contains(".flight.") || k.contains(".dense.");
+            let Some(&is) = now.get(k) else {
+                if counted {
+                    failed.push(format!("{k}: no longer measured"));
+                }
+                continue;
+            };
+            let grew = is as f64 > was as f64 * (1.0 + TOLERANCE);
+            println!(
+                "{k:<36} committed {was:>9} now {is:>9} {}",
+                if grew && counted { "GREW > 2 %" } else { "" }
+            );
+            if grew && counted {
+                failed.push(format!("{k}: {was} → {is}"));
+            }
+        }
+        if failed.is_empty() {
+            println!("instruction counts within 2 % of BENCHMARKS.md");
+            return Ok(());
+        }
+        return Err(format!(
+            "instruction counts grew by more than 2 %:\n  {}",
+            failed.join("\n  ")
+        ));
+    }
+    let md = render(&now);
+    fs::write(&path, md).map_err(|e| format!("{}: {e}", path.display()))?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+fn render(m: &BTreeMap<String, u64>) -> String {
+    let g = |k: &str| m.get(k).copied().unwrap_or(0);
+    let commit = first_line(Command::new("git").args(["rev-parse", "--short", "HEAD"]));
+    let rustc = first_line(Command::new("rustc").arg("-V"));
+    let qemu = first_line(Command::new("qemu-system-arm").arg("--version"));
+    let cpu = fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    let mut s = String::new();
+    s += "# Benchmarks\n\n";
+    s += "Written by `cargo xtask bench`; `cargo xtask bench --check` (run by `.ci/run`) fails when an\n";
+    s += "instruction count grows by more than 2 % over the figures below.\n\n";
+    s += &format!(
+        "- commit `{commit}`, `{rustc}`, `{qemu}`\n- host CPU: {cpu} (the counts do not depend on it)\n\n"
+    );
+    s += "## Method\n\n";
+    s += "`ekf-bench` runs the flight `Mekf` and a dense textbook MEKF (`ekf_core::baseline::DenseMekf`:\n";
+    s += "body-frame error, full 6×6 `ΦPΦᵀ + Q`, all of a step's measurements stacked into one batch\n";
+    s +=
+        "update with one general inverse, dense Joseph form) in one binary, on the same recorded\n";
+    s += "inputs: 60 s of `thesis-4` (seed 1) as the production drivers decoded them in `host-sim`\n";
+    s += "(`ekf-bench/data/thesis4-60s.bin`, `cargo xtask record-inputs`). The first 30 s converge\n";
+    s +=
+        "the filter; the next 600 steps are timed. Magnetometer every step, sun sensor 2 at 5 Hz\n";
+    s += "(sun sensor 1 is out of view in this stretch), star tracker at 1 Hz. The every-sensor\n";
+    s += "step adds a sun sensor 1 reading consistent with the estimate to each star step.\n\n";
+    s += "Instructions are counted exactly: QEMU 7.2 `netduinoplus2` (STM32F405) with `-icount shift=0`\n";
+    s += "advances its virtual clock 1 ns per instruction; SysTick on that clock is calibrated\n";
+    s += "against `cortex_m::asm::delay(1 000 000)`, exactly 2 000 002 instructions (resolution ≈ 6\n";
+    s += "instructions per reading). The Cortex-M0 figures are the `thumbv6m-none-eabi` build (soft\n";
+    s +=
+        "float) executed on the same emulated core: the ARMv6-M instruction stream is the one an\n";
+    s += "M0 executes, so its instruction count is the M0's (cycles are not modelled on either).\n";
+    s += "Each per-operation figure is a mean over the timed steps on copies of the filter.\n\n";
+    s += "## Instructions\n\n";
+    s += "| operation | M4F flight | M4F dense | dense / flight | M0 flight | M0 dense | dense / flight |\n";
+    s += "|---|---:|---:|---:|---:|---:|---:|\n";
+    let rows = [
+        ("propagate", "propagate"),
+        ("star-tracker update", "update_star"),
+        ("sun-sensor update", "update_sun"),
+        ("magnetometer update", "update_mag"),
+        ("**average `thesis-4` 20 Hz step**", "step_mean"),
+        ("largest recorded step", "step_max"),
+        ("every sensor at once (propagate + 4 updates)", "step_worst"),
+        ("propagate at 0.06 °/s", "propagate_0.06dps"),
+        ("propagate at 1 °/s", "propagate_1dps"),
+        ("propagate at 2 °/s", "propagate_2dps"),
+        ("propagate at 10 °/s", "propagate_10dps"),
+    ];
+    for (name, key) in rows {
+        let ratio = |a: u64, b: u64| {
+            if a == 0 {
+                "–".to_string()
+            } else {
+                format!("{:.1}×", b as f64 / a as f64)
+            }
+        };
+        let (f4, d4) = (
+            g(&format!("m4.flight.{key}")),
+            g(&format!("m4.dense.{key}")),
+        );
+        let (f0, d0) = (
+            g(&format!("m0.flight.{key}")),
+            g(&format!("m0.dense.{key}")),
+        );
+        s += &format!(
+            "| {name} | {f4} | {d4} | {} | {f0} | {d0} | {} |\n",
+            ratio(f4, d4),
+            ratio(f0, d0)
+        );
+    }
+    s += "\n## Memory\n\n";
+    s += "| figure | value |\n|---|---:|\n";
+    s += &format!(
+        "| `size_of::<Mekf>()` (Cortex-M4F) | {} B |\n",
+        g("m4.size_of_mekf")
+    );
+    s += &format!(
+        "| `size_of::<Mekf>()` (Cortex-M0) | {} B |\n",
+        g("m0.size_of_mekf")
+    );
+    s += &format!(
+        "| worst stack of a step, Cortex-M4F | {} B |\n",
+        g("m4.stack_step")
+    );
+    s += &format!(
+        "| worst stack of a step, Cortex-M0 | {} B |\n",
+        g("m0.stack_step")
+    );
+    s += &format!(
+        "| `ekf-core` text, thumbv7em-none-eabihf | {} B |\n",
+        g("m4.ekf_core_text")
+    );
+    s += &format!(
+        "| `ekf-core` text, thumbv6m-none-eabi | {} B |\n",
+        g("m0.ekf_core_text")
+    );
+    s += &format!(
+        "| `ekf-core` text, msp430-none-elf | {} B |\n",
+        g("msp430.ekf_core_text")
+    );
+    s += "\nText is the crate's own object code (`llvm-size` on the rlib of the `size` profile:\n";
+    s +=
+        "release without LTO). The stack figure is from `stack-probe`: the flight filter's steps\n";
+    s += "alone on a stack painted by cortex-m-rt, RAM dumped through the QEMU monitor, deepest\n";
+    s += "unpainted word below the probe's starting stack pointer.\n\n";
+    s += "## Targets\n\n";
+    let targets = [
+        (
+            "average `thesis-4` step ≤ 3 000 instructions, Cortex-M4F",
+            g("m4.flight.step_mean") <= 3000,
+        ),
+        (
+            "average `thesis-4` step ≤ 60 000 instructions, Cortex-M0",
+            g("m0.flight.step_mean") <= 60_000,
+        ),
+        (
+            "≥ 4× fewer than the dense baseline, Cortex-M4F",
+            g("m4.dense.step_mean") >= 4 * g("m4.flight.step_mean"),
+        ),
+        (
+            "≥ 4× fewer than the dense baseline, Cortex-M0",
+            g("m0.dense.step_mean") >= 4 * g("m0.flight.step_mean"),
+        ),
+        (
+            "`ekf-core` ≤ 16 KiB text, thumbv7em",
+            g("m4.ekf_core_text") <= 16384,
+        ),
+        (
+            "`ekf-core` ≤ 16 KiB text, thumbv6m",
+            g("m0.ekf_core_text") <= 16384,
+        ),
+        ("`Mekf` ≤ 1 KiB", g("m4.size_of_mekf") <= 1024),
+    ];
+    for (t, ok) in targets {
+        s += &format!("- {} {t}\n", if ok { "met:" } else { "**not met:**" });
+    }
+    s += "\n<!-- counts (read by `cargo xtask bench --check`)\n";
+    for (k, v) in m {
+        s += &format!("{k} {v}\n");
+    }
+    s += "-->\n";
+    s
+}
