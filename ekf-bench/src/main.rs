@@ -51,7 +51,9 @@ mod target {
     fn main() -> ! {
         let Some(p) = cortex_m::Peripherals::take() else {
             debug::exit(debug::EXIT_FAILURE);
-            loop {}
+            loop {
+                cortex_m::asm::wfi();
+            }
         };
         let mut syst = p.SYST;
         syst.set_clock_source(SystClkSource::Core);

@@ -198,3 +198,22 @@ fn constant_rotation_matches_analytic_quaternion_over_an_orbit() {
     // rounding errors add like a random walk (√113540 · 6e-8 ≈ 2e-5) with some bias.
     assert!(max_err < 2e-4, "drift {max_err} rad");
 }
+
+#[test]
+fn chi2_gate_thresholds_match_published_quantiles() {
+    // Abramowitz & Stegun Table 26.8 / any χ² table: 3 dof 95 %, 99 %, 99.9 %; 2 dof
+    // 95 %, 99.9 % (−2 ln(1 − p) exactly).
+    for (dof, p, want) in [
+        (3u8, 0.95, 7.8147),
+        (3, 0.99, 11.3449),
+        (3, 0.999, 16.2662),
+        (2, 0.95, 5.9915),
+        (2, 0.999, 13.8155),
+    ] {
+        let got = ekf_core::chi2_quantile(dof, p);
+        assert!((got - want).abs() < 2e-4, "χ²({dof}) {p}: {got} vs {want}");
+    }
+    let f = Mekf::new(FilterConfig::thesis_default()).unwrap();
+    let (g3, g2) = f.gates();
+    assert!((g3 - 16.2662).abs() < 1e-3 && (g2 - 13.8155).abs() < 1e-3);
+}

@@ -284,3 +284,38 @@ fn short_monte_carlo_passes_its_consistency_tests() {
     let other = host_sim::montecarlo::monte_carlo(&sc, 1, 43, 20, false).unwrap();
     assert_ne!(other.runs[0].rms_deg, mc.runs[0].rms_deg);
 }
+
+#[test]
+fn faster_gyro_rates_fly_at_the_star_tracker_floor() {
+    // 100 Hz and 50 Hz gyro and filter steps (0.01f32 and 0.02f32 are not exact in
+    // binary; the filter's clock is absolute µs, so nothing drifts), with the default
+    // 0.2 s-late star tracker: the error sits on the filter's own 1σ, which stays at
+    // the 1 Hz tracker's floor with that latency, √(0.0204² + σv²·0.2) ≈ 0.0239° (the
+    // latency adds the gyro's angle random walk over 0.2 s).
+    for step in [0.01, 0.02] {
+        let mut sc = Scenario::built_in("thesis-1").unwrap();
+        sc.step_s = step;
+        sc.star_tracker.latency_s = 0.2;
+        sc.duration_s = Some(2500.0);
+        let s = run(
+            &sc,
+            RunOptions {
+                seed: 3,
+                log: false,
+                series_every: 0,
+            },
+        )
+        .unwrap()
+        .summary;
+        println!(
+            "step {step} s: RMS {:?}, 1σ {:?}, in 3σ {:?}, star used/gated {}/{}",
+            s.rms_deg, s.sigma_rms_deg, s.in_3sigma, s.used.star, s.gated.star
+        );
+        for i in 0..3 {
+            assert!(s.sigma_rms_deg[i] < 0.0250, "step {step}: 1σ {:?}", s.sigma_rms_deg);
+            assert!(s.rms_deg[i] < 1.25 * s.sigma_rms_deg[i], "step {step}: {:?}", s.rms_deg);
+            assert!(s.in_3sigma[i] >= 0.95);
+        }
+        assert!(s.gated.star * 100 < s.used.star);
+    }
+}

@@ -9,8 +9,10 @@
 use core::sync::atomic::{AtomicU32, Ordering};
 
 /// Stack pointer when the probe started.
+#[used]
 pub static PROBE_SP: AtomicU32 = AtomicU32::new(0);
 /// 1 once the probe has finished; 2 if it failed.
+#[used]
 pub static PROBE_DONE: AtomicU32 = AtomicU32::new(0);
 
 #[cfg(target_os = "none")]
