@@ -237,8 +237,9 @@ pub fn run<F: FnMut() -> u32>(clock: &mut Clock<F>) -> Option<(Figures, Figures)
 }
 
 /// The flight filter's steps alone, for the stack probe: every recorded step and an
-/// every-sensor step, nothing else.
-pub fn flight_only() -> Option<u32> {
+/// every-sensor step, nothing else. `at_call` runs just before the first step, in the
+/// frame that makes the calls (the probe reads the stack pointer there).
+pub fn flight_only(at_call: &mut dyn FnMut()) -> Option<u32> {
     let cfg = FilterConfig::thesis_default();
     let s0 = inputs::step(0)?;
     let star0 = s0.set.iter().flatten().find_map(|m| match m {
@@ -251,6 +252,7 @@ pub fn flight_only() -> Option<u32> {
     let mut rep = UpdateReport::default();
     let mut k = 1;
     let mut fused = 0u32;
+    at_call();
     while let Some(s) = inputs::step(k) {
         f.propagate(s.gyro?, s.t_us).ok()?;
         let n = s.measurements(&mut buf);

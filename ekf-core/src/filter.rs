@@ -464,7 +464,7 @@ impl<const H: usize> Mekf<H> {
         if let Some(st) = self.state.as_mut() {
             if any {
                 reset(st, &dx);
-                if st.q.is_finite() && st.bias.iter().all(|c| c.is_finite()) {
+                if st.q.is_finite() && st.bias.iter().all(|c| c.is_finite()) && cov_finite(&st.p) {
                     self.health.resets = self.health.resets.wrapping_add(1);
                 } else {
                     // Unreachable with finite P and innovations; kept so no input can
@@ -1042,12 +1042,13 @@ fn ceiling(p: &mut Cov, ceil: &[f32; 2]) -> u32 {
 
 /// After an update: every diagonal element finite and positive, raised to its floor.
 fn condition(p: &mut Cov, floor: &[f32; 2], health: &mut Health) -> Result<(), RecoveryCause> {
-    if !cov_finite(p) {
-        return Err(RecoveryCause::NonFinite);
-    }
+    // The diagonal here (NaN fails `> 0` too); every entry once per set, in `update_into`.
     for i in 0..3 {
         let (a, c) = (p.a[(i, i)], p.c[(i, i)]);
-        if a <= 0.0 || c <= 0.0 {
+        if a.is_nan() || c.is_nan() {
+            return Err(RecoveryCause::NonFinite);
+        }
+        if !(a > 0.0 && c > 0.0) {
             return Err(RecoveryCause::NotPositiveDefinite);
         }
         if a < floor[0] {

@@ -59,7 +59,9 @@ fn thirty_days_at_every_rate_keep_tags_on_sample_times() {
     });
     let solutions = (DAYS * 86_400.0) as u64;
     for (rate, (fused, late, refused)) in results {
-        println!("{rate} Hz over {DAYS} days: {fused} fused on time, {late} late, {refused} refused");
+        println!(
+            "{rate} Hz over {DAYS} days: {fused} fused on time, {late} late, {refused} refused"
+        );
         assert_eq!((fused, late, refused), (solutions, 0, 0), "{rate} Hz");
     }
 }

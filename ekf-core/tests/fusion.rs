@@ -85,7 +85,10 @@ fn nees_with_late_star_solutions_is_inside_its_band() {
     println!(
         "0.3 s-late star solutions ({late_fused} fused): mean NEES at {AT_S} s over {RUNS} runs {mean:.3} (95 % band {lo:.3} – {hi:.3})"
     );
-    assert!(mean > lo && mean < hi, "mean NEES {mean} outside [{lo}, {hi}]");
+    assert!(
+        mean > lo && mean < hi,
+        "mean NEES {mean} outside [{lo}, {hi}]"
+    );
     // A 99.9 % gate refuses about one in a thousand.
     assert!(late_fused as usize >= RUNS * 149 * 995 / 1000);
 }
@@ -131,7 +134,9 @@ fn vector_sensor_nis_follows_chi2_with_2_dof() {
     }
     let mean = sum / n as f64;
     let frac = above as f64 / n as f64;
-    println!("vector-sensor NIS: mean {mean:.4} over {n} (2 expected), {frac:.4} above the χ²(2) 95 % point");
+    println!(
+        "vector-sensor NIS: mean {mean:.4} over {n} (2 expected), {frac:.4} above the χ²(2) 95 % point"
+    );
     assert!((mean - 2.0).abs() < 0.1, "mean NIS {mean}");
     assert!((0.04..0.06).contains(&frac), "fraction above 5.991: {frac}");
 }
@@ -150,7 +155,8 @@ fn joseph(p: &Matrix6<f64>, h: &M3, r: f64) -> Matrix6<f64> {
 /// A filter 30° / 3 °/s uncertain, after 40 steps of a 2 °/s turn (so P has cross terms).
 fn uncertain_filter() -> Mekf {
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
-    f.init([0.1, -0.2, 0.3, 0.9], [0.01, 0.0, -0.01], 0).unwrap();
+    f.init([0.1, -0.2, 0.3, 0.9], [0.01, 0.0, -0.01], 0)
+        .unwrap();
     for k in 1..=40u64 {
         f.propagate([0.02, -0.03, 0.01], k * 50_000).unwrap();
     }
@@ -315,7 +321,10 @@ fn persistent_gating_is_divergence_and_recovers() {
         .normalized()
         .unwrap()
         .error_from(&ekf_core::Quat::from_array(e.q_eci_to_body));
-    assert!(d.norm() < 1e-3, "not on the new solution after recovery: {d}");
+    assert!(
+        d.norm() < 1e-3,
+        "not on the new solution after recovery: {d}"
+    );
 }
 
 #[test]

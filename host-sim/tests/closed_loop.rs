@@ -312,8 +312,16 @@ fn faster_gyro_rates_fly_at_the_star_tracker_floor() {
             s.rms_deg, s.sigma_rms_deg, s.in_3sigma, s.used.star, s.gated.star
         );
         for i in 0..3 {
-            assert!(s.sigma_rms_deg[i] < 0.0250, "step {step}: 1σ {:?}", s.sigma_rms_deg);
-            assert!(s.rms_deg[i] < 1.25 * s.sigma_rms_deg[i], "step {step}: {:?}", s.rms_deg);
+            assert!(
+                s.sigma_rms_deg[i] < 0.0250,
+                "step {step}: 1σ {:?}",
+                s.sigma_rms_deg
+            );
+            assert!(
+                s.rms_deg[i] < 1.25 * s.sigma_rms_deg[i],
+                "step {step}: {:?}",
+                s.rms_deg
+            );
             assert!(s.in_3sigma[i] >= 0.95);
         }
         assert!(s.gated.star * 100 < s.used.star);

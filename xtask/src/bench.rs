@@ -552,8 +552,9 @@ fn render(m: &BTreeMap<String, u64>) -> String {
     s += "\nText is the crate's own object code (`llvm-size` on the rlib of the `size` profile:\n";
     s +=
         "release without LTO). The stack figure is from `stack-probe`: the flight filter's steps\n";
-    s += "alone on a stack painted by cortex-m-rt, RAM dumped through the QEMU monitor, deepest\n";
-    s += "unpainted word below the probe's starting stack pointer.\n\n";
+    s += "alone on a stack painted by cortex-m-rt, RAM dumped through the QEMU monitor; the\n";
+    s += "deepest unpainted word below the stack pointer of the frame that calls `propagate`\n";
+    s += "and `update_into`: the stack a step needs beyond its caller.\n\n";
     s += "## Targets\n\n";
     let targets = [
         (

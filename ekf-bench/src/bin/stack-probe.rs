@@ -1,8 +1,9 @@
 //! The stack probe: runs only the flight filter's steps over the recording (and an
 //! every-sensor step) on a freshly painted stack (cortex-m-rt `paint-stack`), records
-//! the stack pointer it started from in `PROBE_SP`, sets `PROBE_DONE` and idles.
-//! `cargo xtask bench` then dumps RAM through the QEMU monitor: the lowest word no
-//! longer holding the paint, below `PROBE_SP`, is the deepest the steps went.
+//! in `PROBE_SP` the stack pointer of the frame that calls `propagate`/`update`, sets
+//! `PROBE_DONE` and idles. `cargo xtask bench` then dumps RAM through the QEMU monitor:
+//! the lowest word below `PROBE_SP` no longer holding the paint is the deepest a step
+//! went, so the figure is the stack a step needs beyond its caller's frame.
 #![cfg_attr(target_os = "none", no_std, no_main)]
 #![forbid(unsafe_code)]
 
@@ -23,8 +24,10 @@ mod target {
 
     #[entry]
     fn main() -> ! {
-        PROBE_SP.store(cortex_m::register::msp::read(), Ordering::SeqCst);
-        let ok = ekf_bench::bench::flight_only().is_some();
+        let ok = ekf_bench::bench::flight_only(&mut || {
+            PROBE_SP.store(cortex_m::register::msp::read(), Ordering::SeqCst);
+        })
+        .is_some();
         PROBE_DONE.store(if ok { 1 } else { 2 }, Ordering::SeqCst);
         loop {
             cortex_m::asm::wfi();
@@ -34,7 +37,7 @@ mod target {
 
 #[cfg(not(target_os = "none"))]
 fn main() {
-    let ok = ekf_bench::bench::flight_only().is_some();
+    let ok = ekf_bench::bench::flight_only(&mut || {}).is_some();
     PROBE_DONE.store(if ok { 1 } else { 2 }, Ordering::SeqCst);
     let _ = PROBE_SP.load(Ordering::SeqCst);
     println!("the stack probe runs on the target: cargo xtask bench");
