@@ -327,3 +327,50 @@ fn faster_gyro_rates_fly_at_the_star_tracker_floor() {
         assert!(s.gated.star * 100 < s.used.star);
     }
 }
+
+#[test]
+fn an_anisotropic_mounted_star_tracker_is_weighted_per_axis() {
+    // The simulator's default tracker: 70″ across the boresight and 490″ about it (3σ),
+    // mounted 30° about body x, 0.2 s latency. The truth draws the noise in the tracker
+    // frame and the filter weights each tracker axis by its own σ: the run stays
+    // consistent, the star NIS stays at 3, and the body axes that see the roll error
+    // carry a larger 1σ than the one (body x) that does not: the boresight lies 30° from
+    // body z towards body y, so z carries most of it (measured 0.035° against 0.024° on x
+    // for seed 4; the gyro smooths the 0.045° per-solution roll noise).
+    let mut sc = Scenario::built_in("thesis-1").unwrap();
+    let d = Scenario::default().star_tracker;
+    sc.star_tracker.roll_arcsec_3sigma = d.roll_arcsec_3sigma;
+    sc.star_tracker.mount_euler_321_deg = d.mount_euler_321_deg;
+    sc.star_tracker.latency_s = d.latency_s;
+    sc.duration_s = Some(2500.0);
+    let s = run(
+        &sc,
+        RunOptions {
+            seed: 4,
+            log: false,
+            series_every: 0,
+        },
+    )
+    .unwrap()
+    .summary;
+    println!(
+        "70/70/490″ tracker mounted {:?}°: RMS {:?}, 1σ {:?}, in 3σ {:?}, NEES {:.2}, star NIS {:.3}",
+        d.mount_euler_321_deg,
+        s.rms_deg,
+        s.sigma_rms_deg,
+        s.in_3sigma,
+        s.nees_mean,
+        s.nis_mean.star
+    );
+    for i in 0..3 {
+        assert!(s.in_3sigma[i] >= 0.95);
+        assert!(s.rms_deg[i] < 1.25 * s.sigma_rms_deg[i]);
+    }
+    assert!(
+        (s.nis_mean.star - 3.0).abs() < 0.3,
+        "star NIS {}",
+        s.nis_mean.star
+    );
+    assert!(s.sigma_rms_deg[2] > 1.3 * s.sigma_rms_deg[0]);
+    assert!(s.sigma_rms_deg[2] > s.sigma_rms_deg[1] && s.sigma_rms_deg[1] > s.sigma_rms_deg[0]);
+}
