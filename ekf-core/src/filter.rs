@@ -140,6 +140,8 @@ pub struct Mekf<const H: usize = HISTORY_LEN> {
     q_mount: Quat,
     /// Star-tracker noise in ECI axes is `σ² I` (isotropic tracker).
     star_isotropic: bool,
+    /// Bit `i` set: vector sensor `i` is mounted body-aligned (its rotation is skipped).
+    aligned: u8,
     /// [`FilterConfig::max_dt_s`] and [`FilterConfig::max_latency_s`] in µs.
     max_dt_us: u64,
     max_latency_us: u64,
@@ -170,6 +172,14 @@ impl<const H: usize> Mekf<H> {
             gate2,
             q_mount,
             star_isotropic: s[0] == s[1] && s[1] == s[2],
+            aligned: cfg
+                .vector_sensors
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| {
+                    s.is_some_and(|s| s.dcm_body_to_sensor == crate::config::IDENTITY3)
+                })
+                .fold(0u8, |m, (i, _)| m | (1 << i)),
             max_dt_us: (f64::from(cfg.max_dt_s) * 1e6) as u64,
             max_latency_us: (f64::from(cfg.max_latency_s) * 1e6) as u64,
             state: None,
@@ -702,7 +712,11 @@ impl<const H: usize> Mekf<H> {
         } else {
             None
         };
-        let b_body = mounted_to_body(mount, &b_s);
+        let b_body = if self.aligned & (1 << m.slot) != 0 {
+            b_s
+        } else {
+            mounted_to_body(mount, &b_s)
+        };
         let b_body = match &win {
             Some(w) => w.a_delta * b_body,
             None => b_body,
@@ -996,21 +1010,24 @@ fn with_window(
 }
 
 /// `P ← Φ P Φᵀ + Q` with `Φ = [[I, −F], [0, I]]`, `Q₁₂ = −k₁₂ F`, upper triangles only.
+///
+/// With `T = F P_ββ` and `M = F (P_αβ − ½T)ᵀ`:
+/// `P_αα ← P_αα − M − Mᵀ + q₁₁ I` (`= P_αα − F P_αβᵀ − P_αβ Fᵀ + F P_ββ Fᵀ + q₁₁ I`),
+/// `P_αβ ← P_αβ − T − k₁₂ F`, `P_ββ ← P_ββ + q₂₂ I`.
 fn propagate_cov(p: &mut Cov, f: &Mat3, q11: f32, k12: f32, q22: f32) {
     let t = f * p.c;
-    let mut a = p.a;
+    let y = p.b - t * 0.5;
+    let m = f * y.transpose();
     for i in 0..3 {
         for j in i..3 {
-            let v = p.a[(i, j)] - f.row(i).dot(&p.b.row(j)) - p.b.row(i).dot(&f.row(j))
-                + t.row(i).dot(&f.row(j));
-            a[(i, j)] = v;
-            a[(j, i)] = v;
+            let v = p.a[(i, j)] - m[(i, j)] - m[(j, i)];
+            p.a[(i, j)] = v;
+            p.a[(j, i)] = v;
         }
-        a[(i, i)] += q11;
+        p.a[(i, i)] += q11;
         p.c[(i, i)] += q22;
     }
     p.b -= t + f * k12;
-    p.a = a;
 }
 
 /// Hold each diagonal element of P at its ceiling by scaling its row and column
