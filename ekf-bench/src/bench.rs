@@ -236,6 +236,27 @@ pub fn run<F: FnMut() -> u32>(clock: &mut Clock<F>) -> Option<(Figures, Figures)
     Some((fl, de))
 }
 
+/// Mean ticks of one call of the filter's square root (`ekf_core::math::sqrt`), of the
+/// Newton routine and of `libm::sqrtf`, over 64 values spread from 1e-12 to 1e6.
+pub fn sqrt_costs<F: FnMut() -> u32>(clock: &mut Clock<F>) -> (u64, u64, u64) {
+    let mut xs = [0.0f32; 64];
+    let mut x = 1e-12f32;
+    for v in xs.iter_mut() {
+        *v = x;
+        x *= 1.55;
+    }
+    let (mut a, mut b, mut c) = (0u64, 0u64, 0u64);
+    for &x in &xs {
+        let (t, _) = clock.time(|| ekf_core::math::sqrt(black_box(x)));
+        a += u64::from(t);
+        let (t, _) = clock.time(|| ekf_core::math::sqrt_newton(black_box(x)));
+        b += u64::from(t);
+        let (t, _) = clock.time(|| libm::sqrtf(black_box(x)));
+        c += u64::from(t);
+    }
+    (a / 64, b / 64, c / 64)
+}
+
 /// The flight filter's steps alone, for the stack probe: every recorded step and an
 /// every-sensor step, nothing else. `at_call` runs just before the first step, in the
 /// frame that makes the calls (the probe reads the stack pointer there).

@@ -68,6 +68,10 @@ mod target {
         let mut print = |name: &str, key: &str, v: u64| hprintln!("{}.{} {}", name, key, v);
         hprintln!("calibration_ticks {}", cal);
         hprintln!("size_of_mekf {}", core::mem::size_of::<ekf_core::Mekf>());
+        let (s_math, s_newton, s_libm) = bench::sqrt_costs(&mut clock);
+        hprintln!("sqrt.math {}", unit(s_math));
+        hprintln!("sqrt.newton {}", unit(s_newton));
+        hprintln!("sqrt.libm {}", unit(s_libm));
         match bench::run(&mut clock) {
             Some((fl, de)) => {
                 super::report(&unit, &mut print, &fl, "flight");

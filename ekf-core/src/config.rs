@@ -246,13 +246,13 @@ pub struct FilterConfig {
     /// This many measurement sets in a row with every member gated trigger the
     /// recovery path ([`crate::RecoveryCause::Divergence`]).
     pub divergence_gated_in_row: u16,
-    /// How old a measurement may be (s) and still be fused at its own epoch; also
-    /// bounded by the gyro history ([`crate::HISTORY_LEN`] samples).
+    /// How old a measurement may be (s, at most 60) and still be fused at its own
+    /// epoch; also bounded by the gyro history ([`crate::HISTORY_LEN`] samples).
     pub max_latency_s: f32,
     /// Largest accepted gyro rate magnitude, rad/s; larger is an input error.
     pub max_rate_rad_s: f32,
-    /// Largest gap between gyro samples, s, that is propagated; a longer gap takes the
-    /// recovery path ([`crate::RecoveryCause::TimeGap`]).
+    /// Largest gap between gyro samples, s (at most 60), that is propagated; a longer
+    /// gap takes the recovery path ([`crate::RecoveryCause::TimeGap`]).
     pub max_dt_s: f32,
     /// Floors on the diagonal of P: attitude rad², bias (rad/s)².
     pub p_floor: [f32; 2],
@@ -345,7 +345,13 @@ impl FilterConfig {
         {
             return Err(E::Gate);
         }
-        if !nonneg(self.max_latency_s) || !pos(self.max_rate_rad_s) || !pos(self.max_dt_s) {
+        // Steps and ages are held in 32-bit µs inside the filter: at most 60 s each.
+        if !nonneg(self.max_latency_s)
+            || !pos(self.max_rate_rad_s)
+            || !pos(self.max_dt_s)
+            || self.max_latency_s > 60.0
+            || self.max_dt_s > 60.0
+        {
             return Err(E::Limits);
         }
         for i in 0..2 {

@@ -25,7 +25,7 @@ pub enum ConfigError {
     InitialSigma,
     /// The gate probability is not in (0, 1], or the divergence count is zero.
     Gate,
-    /// Latency, rate or step limit out of range.
+    /// Latency, rate or step limit out of range (latency and step at most 60 s).
     Limits,
     /// A covariance floor or ceiling is not positive and finite, or a floor is above
     /// its ceiling.

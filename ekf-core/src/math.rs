@@ -64,31 +64,39 @@ pub fn spd_inverse3(s: &Mat3) -> Option<Mat3> {
 ///
 /// `libm::sqrtf` is a bit-by-bit integer routine on every Arm target (libm has no
 /// VSQRT path for `thumbv7em`). Where the target has a hardware FPU
-/// (`target_abi = "eabihf"`, and the host) the reciprocal square root from the
-/// exponent-halving bit estimate plus three Newton steps, and one residual correction
-/// `y + ½ (x − y²)/y`, is within 1 ulp of the correctly rounded value for every
-/// normal input and costs a few FPU instructions (`cargo xtask bench` measures both).
-/// Soft-float targets keep `libm`, whose integer loop is cheaper there than any
-/// soft-float Newton iteration. Non-positive and non-finite inputs go to `libm`.
+/// (`target_abi = "eabihf"`, and the host) this is [`sqrt_newton`], within 1 ulp of the
+/// correctly rounded value and 30–42 instructions on Cortex-M4F against libm's 54;
+/// soft-float targets keep `libm`, whose integer loop is the cheaper there (417
+/// instructions on Cortex-M0 against 2 238 for the Newton routine in soft float; both
+/// measured by `cargo xtask bench`).
 #[must_use]
 #[inline(always)]
 pub fn sqrt(x: f32) -> f32 {
     #[cfg(any(target_abi = "eabihf", not(target_arch = "arm")))]
     {
-        if x > f32::MIN_POSITIVE && x < f32::MAX {
-            // 1/√x ≈ 2^(−e/2): halve the exponent in the bit pattern (Lomont 2003).
-            let mut r = f32::from_bits(0x5f37_5a86_u32.wrapping_sub(x.to_bits() >> 1));
-            let h = 0.5 * x;
-            r *= 1.5 - h * r * r;
-            r *= 1.5 - h * r * r;
-            r *= 1.5 - h * r * r;
-            let y = x * r;
-            return y + 0.5 * r * (x - y * y);
-        }
-        libm::sqrtf(x)
+        sqrt_newton(x)
     }
     #[cfg(not(any(target_abi = "eabihf", not(target_arch = "arm"))))]
     {
         libm::sqrtf(x)
     }
+}
+
+/// The reciprocal square root from the exponent-halving bit estimate (Lomont 2003),
+/// three Newton steps, then `y = x r` with one residual correction `y + ½ r (x − y²)`:
+/// within 1 ulp of the correctly rounded root for every normal input below
+/// `f32::MAX`. Zero, subnormal, negative and non-finite inputs go to `libm::sqrtf`.
+#[must_use]
+#[inline(always)]
+pub fn sqrt_newton(x: f32) -> f32 {
+    if x > f32::MIN_POSITIVE && x < f32::MAX {
+        let mut r = f32::from_bits(0x5f37_5a86_u32.wrapping_sub(x.to_bits() >> 1));
+        let h = 0.5 * x;
+        r *= 1.5 - h * r * r;
+        r *= 1.5 - h * r * r;
+        r *= 1.5 - h * r * r;
+        let y = x * r;
+        return y + 0.5 * r * (x - y * y);
+    }
+    libm::sqrtf(x)
 }

@@ -217,3 +217,70 @@ fn chi2_gate_thresholds_match_published_quantiles() {
     let (g3, g2) = f.gates();
     assert!((g3 - 16.2662).abs() < 1e-3 && (g2 - 13.8155).abs() < 1e-3);
 }
+
+#[test]
+fn configuration_limits_are_checked() {
+    use ekf_core::ConfigError;
+    let ok = FilterConfig::thesis_default();
+    let with = |f: &dyn Fn(&mut FilterConfig)| {
+        let mut c = ok;
+        f(&mut c);
+        Mekf::new(c).err()
+    };
+    assert_eq!(with(&|c| c.max_dt_s = 61.0), Some(ConfigError::Limits));
+    assert_eq!(
+        with(&|c| c.max_latency_s = 100.0),
+        Some(ConfigError::Limits)
+    );
+    assert_eq!(with(&|c| c.gate_probability = 0.0), Some(ConfigError::Gate));
+    assert_eq!(with(&|c| c.gate_probability = 1.5), Some(ConfigError::Gate));
+    assert_eq!(
+        with(&|c| c.divergence_gated_in_row = 0),
+        Some(ConfigError::Gate)
+    );
+    assert_eq!(
+        with(&|c| c.star.sigma_rad[2] = 0.0),
+        Some(ConfigError::StarSigma)
+    );
+    assert_eq!(
+        with(&|c| c.star.dcm_body_to_tracker[0][0] = -1.0),
+        Some(ConfigError::StarMounting)
+    );
+    assert_eq!(with(&|c| c.p_ceiling[0] = 1e-20), Some(ConfigError::Floor));
+    // Gating off: probability 1 is infinite thresholds.
+    assert_eq!(with(&|c| c.gate_probability = 1.0), None);
+}
+
+#[test]
+fn the_filter_square_root_is_within_one_ulp() {
+    // On the host (as on FPU targets) `math::sqrt` is the bit-estimate + Newton routine;
+    // compare it with the correctly rounded `f32::sqrt` over every exponent and a spread
+    // of mantissas, and at the edges of its range.
+    let mut worst = 0i64;
+    let mut check = |x: f32| {
+        let got = ekf_core::math::sqrt(x);
+        let want = x.sqrt();
+        let ulps = (got.to_bits() as i64 - want.to_bits() as i64).abs();
+        worst = worst.max(ulps);
+        assert!(ulps <= 1, "sqrt({x:e}) = {got:e}, want {want:e}");
+    };
+    for e in 1u32..255 {
+        for m in (0u32..(1 << 23)).step_by(4099) {
+            check(f32::from_bits((e << 23) | m));
+        }
+    }
+    for x in [
+        f32::MIN_POSITIVE,
+        1e-38,
+        1.0,
+        2.0,
+        4.0,
+        0.25,
+        1e38,
+        f32::MAX,
+    ] {
+        check(x);
+    }
+    assert_eq!(ekf_core::math::sqrt(0.0), 0.0);
+    println!("math::sqrt: worst {worst} ulp");
+}

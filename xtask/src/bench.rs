@@ -519,6 +519,28 @@ fn render(m: &BTreeMap<String, u64>) -> String {
             ratio(f0, d0)
         );
     }
+    s += "\n## Square root\n\n";
+    s += "Mean instructions per call over 64 values from 1e-12 to 1e6. `ekf_core::math::sqrt` is the\n";
+    s += "exponent-halving estimate plus three Newton steps and a residual correction (within 1 ulp\n";
+    s += "of the correctly rounded root, `cargo test -p ekf-core --test closed_form`) on targets\n";
+    s += "with an FPU, and `libm::sqrtf` (a bit-by-bit integer routine on every Arm target) on\n";
+    s += "soft-float ones, where the integer loop is the cheaper of the two.\n\n";
+    s += "| routine | Cortex-M4F | Cortex-M0 |\n|---|---:|---:|\n";
+    s += &format!(
+        "| `ekf_core::math::sqrt` (the filter's) | {} | {} |\n",
+        g("m4.sqrt.math"),
+        g("m0.sqrt.math")
+    );
+    s += &format!(
+        "| `ekf_core::math::sqrt_newton` | {} | {} |\n",
+        g("m4.sqrt.newton"),
+        g("m0.sqrt.newton")
+    );
+    s += &format!(
+        "| `libm::sqrtf` | {} | {} |\n",
+        g("m4.sqrt.libm"),
+        g("m0.sqrt.libm")
+    );
     s += "\n## Memory\n\n";
     s += "| figure | value |\n|---|---:|\n";
     s += &format!(
