@@ -6,6 +6,7 @@
 //! | Analog Devices ADIS16405 IMU | SPI ([`embedded_hal::spi::SpiDevice`]) | [`adis16405`] | gyro rad/s, accel m/s², magnetic field T, temperature °C, supply V |
 //! | Sinclair SS-411 sun sensor | RS-485 UART ([`embedded_io`]) | [`ss411`] | unit sun vector in the sensor frame, with a validity verdict |
 //! | ST-16-class star tracker | RS-485 UART ([`embedded_io`]) | [`star_tracker`] | unit quaternion ECI→body, rate, time tag |
+//! | NovAtel OEMV-1G GPS receiver | UART bytes | [`novatel`] | BESTXYZ: ECEF position m, velocity m/s, GPS week and ms |
 //!
 //! The two UART devices speak Sinclair's NSP ([`nsp`]): SLIP framing, CRC-16/MCRF4XX,
 //! addressed poll/reply. Facts whose source is uncertain (marked *uncertain* in the
@@ -18,6 +19,7 @@
 
 pub mod adis16405;
 mod error;
+pub mod novatel;
 pub mod nsp;
 pub mod ss411;
 pub mod star_tracker;
