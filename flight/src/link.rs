@@ -1,0 +1,651 @@
+//! Telemetry and telecommands: CCSDS space packets (CCSDS 133.0-B, through the
+//! `spacepackets` crate) with the CRC-16/CCITT-FALSE packet error control field, each
+//! sent in a SLIP frame (RFC 1055: `C0` … `C0`, `C0`→`DB DC`, `DB`→`DB DD`).
+//!
+//! Payload fields are big-endian (network order, as the CCSDS header). Frames are the
+//! ECI-to-body attitude convention of SPEC §2: quaternions scalar last.
+//!
+//! ## Telemetry (packet type TM, unsegmented, no secondary header)
+//!
+//! | APID | packet | field | type | units |
+//! |---|---|---|---|---|
+//! | 0x100 | attitude (every tick) | time | u64 | µs on the filter clock |
+//! | | | q̂ ECI→body | 4 × f32 | scalar last |
+//! | | | ω̂ body rate | 3 × f32 | rad/s |
+//! | | | β̂ gyro bias | 3 × f32 | rad/s |
+//! | | | 1σ attitude (body axes), bias | 6 × f32 | rad, rad/s |
+//! | | | mode | u8 | [`Mode`] |
+//! | | | flags | u8 | bit 0 filter initialised, bit 1 re-initialisation requested |
+//! | 0x101 | sensors (1 Hz) | per sensor: star, vector slots 0–3 | 5 × (3 × u32 + f32) | fused, gated, invalid counts; last NIS/gate |
+//! | 0x102 | health (1 Hz) | propagations, resets, refused samples, recoveries | 4 × u32 | counts |
+//! | | | last recovery | u8 | 0 none, 1 non-finite, 2 not positive definite, 3 divergence, 4 time gap |
+//! | | | mode transitions | u16 | count |
+//! | | | last tick | u32 | instructions or cycles, 0 when not measured |
+//! | 0x1F0 | command verdict | command APID | u16 | |
+//! | | | command sequence count | u16 | |
+//! | | | verdict | u8 | 0 accepted, else [`Reject`] code |
+//!
+//! ## Telecommands (packet type TC)
+//!
+//! | APID | command | payload | type | units, range |
+//! |---|---|---|---|---|
+//! | 0x180 | set time | GPS time, leap seconds | f64, u8 | s since 1980-01-06 in [0, 2⁴⁰]; 0–60 |
+//! | 0x181 | state vector | epoch; r ECI; v ECI | f64; 3 × f64; 3 × f64 | GPS s; m, \|r\| in [6.3e6, 5e7]; m/s, \|v\| < 12 km/s |
+//! | 0x182 | reset filter | key | u8 | must be 0x5A (a single flipped bit cannot reset) |
+//! | 0x183 | set mode | mode | u8 | [`Mode`] code |
+//! | 0x184 | gate probability | p | f32 | (0, 1] |
+//!
+//! Every command is checked completely — CRC, packet type, APID, length, finiteness and
+//! range — before it is returned, so a refused command changes nothing; the verdict
+//! packet carries the reason.
+
+use arbitrary_int::{u11, u14};
+use spacepackets::{CcsdsPacketCreator, CcsdsPacketReader, PacketType, SpHeader};
+
+/// Attitude telemetry APID.
+pub const APID_ATTITUDE: u16 = 0x100;
+/// Sensor-counter telemetry APID.
+pub const APID_SENSORS: u16 = 0x101;
+/// Health telemetry APID.
+pub const APID_HEALTH: u16 = 0x102;
+/// Command-verdict telemetry APID.
+pub const APID_VERDICT: u16 = 0x1F0;
+/// Set-time command APID.
+pub const APID_SET_TIME: u16 = 0x180;
+/// State-vector command APID.
+pub const APID_STATE_VECTOR: u16 = 0x181;
+/// Reset-filter command APID.
+pub const APID_RESET_FILTER: u16 = 0x182;
+/// Set-mode command APID.
+pub const APID_SET_MODE: u16 = 0x183;
+/// Gate-probability command APID.
+pub const APID_GATE: u16 = 0x184;
+
+/// The reset-filter command's key byte.
+pub const RESET_KEY: u8 = 0x5A;
+
+/// The longest packet this link carries, bytes.
+pub const MAX_PACKET: usize = 128;
+/// The longest SLIP frame: every byte escaped, plus two delimiters.
+pub const MAX_FRAME: usize = 2 * MAX_PACKET + 2;
+
+const FEND: u8 = 0xC0;
+const FESC: u8 = 0xDB;
+const TFEND: u8 = 0xDC;
+const TFESC: u8 = 0xDD;
+
+/// Attitude-determination mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Mode {
+    /// Starting up.
+    Boot = 0,
+    /// Waiting for the IMU (product ID, self-test).
+    WaitImu = 1,
+    /// Sun sensors and magnetometer (or waiting for a first fix).
+    Coarse = 2,
+    /// Star tracker fused.
+    Fine = 3,
+}
+
+impl Mode {
+    /// From its telemetry code.
+    #[must_use]
+    pub fn from_code(c: u8) -> Option<Mode> {
+        match c {
+            0 => Some(Mode::Boot),
+            1 => Some(Mode::WaitImu),
+            2 => Some(Mode::Coarse),
+            3 => Some(Mode::Fine),
+            _ => None,
+        }
+    }
+}
+
+/// Why a telecommand was refused (the verdict code in brackets).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Reject {
+    /// The packet is shorter than its header says, or than a CCSDS header (1).
+    Truncated,
+    /// The CRC-16 does not match (2).
+    Crc,
+    /// Not a telecommand packet (3).
+    NotTelecommand,
+    /// No command has this APID (4).
+    UnknownApid(u16),
+    /// The payload has the wrong length for its command (5).
+    WrongLength {
+        /// Bytes the command takes.
+        expected: u8,
+        /// Bytes received.
+        got: u16,
+    },
+    /// A number is NaN or infinite (6).
+    NonFinite,
+    /// A value is outside its documented range (7).
+    OutOfRange,
+    /// The frame was malformed (bad SLIP escape, over-long) (8).
+    Framing,
+}
+
+impl Reject {
+    /// The verdict code sent in telemetry.
+    #[must_use]
+    pub fn code(&self) -> u8 {
+        match self {
+            Reject::Truncated => 1,
+            Reject::Crc => 2,
+            Reject::NotTelecommand => 3,
+            Reject::UnknownApid(_) => 4,
+            Reject::WrongLength { .. } => 5,
+            Reject::NonFinite => 6,
+            Reject::OutOfRange => 7,
+            Reject::Framing => 8,
+        }
+    }
+}
+
+/// A validated telecommand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Command {
+    /// Set on-board time.
+    SetTime {
+        /// GPS time, s since 1980-01-06T00:00:00.
+        gps_s: f64,
+        /// GPS − UTC, s.
+        leap_s: u8,
+    },
+    /// Uplinked orbit state for GPS outages.
+    StateVector {
+        /// Epoch, GPS s.
+        epoch_gps_s: f64,
+        /// ECI position, m.
+        r_m: [f64; 3],
+        /// ECI velocity, m/s.
+        v_m_s: [f64; 3],
+    },
+    /// Reset the filter (re-initialise from the next fix).
+    ResetFilter,
+    /// Force a mode.
+    SetMode(Mode),
+    /// Set the χ² gate probability.
+    GateProbability(f32),
+}
+
+/// A command with the header fields its verdict must quote.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Received {
+    /// APID of the command packet.
+    pub apid: u16,
+    /// Its sequence count.
+    pub seq: u16,
+    /// The command, or why it was refused.
+    pub command: Result<Command, Reject>,
+}
+
+/// Attitude telemetry (APID 0x100).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct AttitudeTm {
+    /// Filter time, µs.
+    pub t_us: u64,
+    /// q̂ ECI→body, scalar last.
+    pub q: [f32; 4],
+    /// ω̂, rad/s.
+    pub rate_rad_s: [f32; 3],
+    /// β̂, rad/s.
+    pub bias_rad_s: [f32; 3],
+    /// 1σ: attitude rad ×3 (body axes), bias rad/s ×3.
+    pub sigma: [f32; 6],
+    /// Mode.
+    pub mode: Mode,
+    /// Bit 0 initialised, bit 1 re-initialisation requested.
+    pub flags: u8,
+}
+
+const ATTITUDE_LEN: usize = 8 + 16 + 12 + 12 + 24 + 2;
+
+/// Big-endian field writer.
+struct Put<'a> {
+    buf: &'a mut [u8],
+    at: usize,
+}
+
+impl Put<'_> {
+    fn bytes(&mut self, b: &[u8]) {
+        self.buf[self.at..self.at + b.len()].copy_from_slice(b);
+        self.at += b.len();
+    }
+    fn f32s(&mut self, v: &[f32]) {
+        for x in v {
+            self.bytes(&x.to_be_bytes());
+        }
+    }
+}
+
+/// Big-endian field reader over a slice of known length.
+struct Get<'a> {
+    buf: &'a [u8],
+    at: usize,
+}
+
+impl Get<'_> {
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        let mut out = [0u8; N];
+        out.copy_from_slice(&self.buf[self.at..self.at + N]);
+        self.at += N;
+        out
+    }
+    fn f32(&mut self) -> f32 {
+        f32::from_be_bytes(self.take())
+    }
+    fn f64(&mut self) -> f64 {
+        f64::from_be_bytes(self.take())
+    }
+    fn f32s<const N: usize>(&mut self) -> [f32; N] {
+        let mut out = [0.0; N];
+        for x in &mut out {
+            *x = self.f32();
+        }
+        out
+    }
+    fn f64s<const N: usize>(&mut self) -> [f64; N] {
+        let mut out = [0.0; N];
+        for x in &mut out {
+            *x = self.f64();
+        }
+        out
+    }
+}
+
+impl AttitudeTm {
+    fn payload(&self, out: &mut [u8; ATTITUDE_LEN]) {
+        let mut p = Put { buf: out, at: 0 };
+        p.bytes(&self.t_us.to_be_bytes());
+        p.f32s(&self.q);
+        p.f32s(&self.rate_rad_s);
+        p.f32s(&self.bias_rad_s);
+        p.f32s(&self.sigma);
+        p.bytes(&[self.mode as u8, self.flags]);
+    }
+
+    /// Parse an attitude packet's user data (ground side).
+    #[must_use]
+    pub fn parse(data: &[u8]) -> Option<AttitudeTm> {
+        if data.len() != ATTITUDE_LEN {
+            return None;
+        }
+        let mut g = Get { buf: data, at: 0 };
+        let t_us = u64::from_be_bytes(g.take());
+        let q = g.f32s();
+        let rate_rad_s = g.f32s();
+        let bias_rad_s = g.f32s();
+        let sigma = g.f32s();
+        let [mode, flags] = g.take();
+        Some(AttitudeTm {
+            t_us,
+            q,
+            rate_rad_s,
+            bias_rad_s,
+            sigma,
+            mode: Mode::from_code(mode)?,
+            flags,
+        })
+    }
+}
+
+/// Per-sensor counters of the sensors packet (APID 0x101).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct SensorCounts {
+    /// Measurements fused.
+    pub fused: u32,
+    /// Measurements gated.
+    pub gated: u32,
+    /// Measurements refused as invalid.
+    pub invalid: u32,
+    /// Last NIS / gate.
+    pub last_test_ratio: f32,
+}
+
+/// The sensors packet's payload from the filter's health: star tracker, then vector
+/// slots 0–3.
+#[must_use]
+pub fn sensors_payload(h: &ekf_core::Health) -> [u8; 80] {
+    let mut out = [0u8; 80];
+    let mut p = Put {
+        buf: &mut out,
+        at: 0,
+    };
+    for s in core::iter::once(&h.star).chain(h.vector.iter()) {
+        p.bytes(&s.fused.to_be_bytes());
+        p.bytes(&s.gated.to_be_bytes());
+        p.bytes(&s.invalid.to_be_bytes());
+        p.bytes(&s.last_test_ratio.to_be_bytes());
+    }
+    out
+}
+
+/// Parse a sensors packet's user data (ground side).
+#[must_use]
+pub fn parse_sensors(data: &[u8]) -> Option<[SensorCounts; 5]> {
+    if data.len() != 80 {
+        return None;
+    }
+    let mut g = Get { buf: data, at: 0 };
+    let mut out = [SensorCounts::default(); 5];
+    for s in &mut out {
+        s.fused = u32::from_be_bytes(g.take());
+        s.gated = u32::from_be_bytes(g.take());
+        s.invalid = u32::from_be_bytes(g.take());
+        s.last_test_ratio = g.f32();
+    }
+    Some(out)
+}
+
+/// The health packet's payload (APID 0x102).
+#[must_use]
+pub fn health_payload(h: &ekf_core::Health, mode_transitions: u16, last_tick: u32) -> [u8; 23] {
+    let mut out = [0u8; 23];
+    let mut p = Put {
+        buf: &mut out,
+        at: 0,
+    };
+    for v in [h.propagations, h.resets, h.refused_samples, h.recoveries] {
+        p.bytes(&v.to_be_bytes());
+    }
+    let cause = match h.last_recovery {
+        None => 0,
+        Some(ekf_core::RecoveryCause::NonFinite) => 1,
+        Some(ekf_core::RecoveryCause::NotPositiveDefinite) => 2,
+        Some(ekf_core::RecoveryCause::Divergence(_)) => 3,
+        Some(ekf_core::RecoveryCause::TimeGap) => 4,
+    };
+    p.bytes(&[cause]);
+    p.bytes(&mode_transitions.to_be_bytes());
+    p.bytes(&last_tick.to_be_bytes());
+    out
+}
+
+/// Write `payload` as one space packet of type `ty` and APID `apid` with sequence count
+/// `seq` (modulo 2¹⁴) and its CRC, SLIP-framed into `out`; returns the frame length.
+/// `None` when `apid` exceeds 11 bits, the payload is empty or too long, or `out` is
+/// too small.
+pub fn frame_packet(
+    ty: PacketType,
+    apid: u16,
+    seq: u16,
+    payload: &[u8],
+    out: &mut [u8],
+) -> Option<usize> {
+    // At least one payload octet: the CCSDS data field is never empty here.
+    if apid > 0x7FF || payload.is_empty() || payload.len() + 8 > MAX_PACKET {
+        return None;
+    }
+    let header = SpHeader::new_for_unseg_tm(u11::new(apid), u14::new(seq & 0x3FFF), 0);
+    let creator = CcsdsPacketCreator::new_with_checksum(header, ty, payload).ok()?;
+    let mut packet = [0u8; MAX_PACKET];
+    let n = creator.write_to_slice(&mut packet).ok()?;
+    slip_encode(&packet[..n], out)
+}
+
+/// Attitude telemetry as a SLIP frame.
+pub fn frame_attitude(tm: &AttitudeTm, seq: u16, out: &mut [u8]) -> Option<usize> {
+    let mut p = [0u8; ATTITUDE_LEN];
+    tm.payload(&mut p);
+    frame_packet(PacketType::Tm, APID_ATTITUDE, seq, &p, out)
+}
+
+/// A command verdict as a SLIP frame.
+pub fn frame_verdict(r: &Received, seq: u16, out: &mut [u8]) -> Option<usize> {
+    let mut p = [0u8; 5];
+    p[0..2].copy_from_slice(&r.apid.to_be_bytes());
+    p[2..4].copy_from_slice(&r.seq.to_be_bytes());
+    p[4] = match &r.command {
+        Ok(_) => 0,
+        Err(e) => e.code(),
+    };
+    frame_packet(PacketType::Tm, APID_VERDICT, seq, &p, out)
+}
+
+/// A command as a SLIP frame (ground side).
+pub fn frame_command(cmd: &Command, seq: u16, out: &mut [u8]) -> Option<usize> {
+    let mut p = [0u8; 56];
+    let (apid, len) = match cmd {
+        Command::SetTime { gps_s, leap_s } => {
+            p[..8].copy_from_slice(&gps_s.to_be_bytes());
+            p[8] = *leap_s;
+            (APID_SET_TIME, 9)
+        }
+        Command::StateVector {
+            epoch_gps_s,
+            r_m,
+            v_m_s,
+        } => {
+            let mut w = Put { buf: &mut p, at: 0 };
+            w.bytes(&epoch_gps_s.to_be_bytes());
+            for x in r_m.iter().chain(v_m_s.iter()) {
+                w.bytes(&x.to_be_bytes());
+            }
+            (APID_STATE_VECTOR, 56)
+        }
+        Command::ResetFilter => {
+            p[0] = RESET_KEY;
+            (APID_RESET_FILTER, 1)
+        }
+        Command::SetMode(m) => {
+            p[0] = *m as u8;
+            (APID_SET_MODE, 1)
+        }
+        Command::GateProbability(g) => {
+            p[..4].copy_from_slice(&g.to_be_bytes());
+            (APID_GATE, 4)
+        }
+    };
+    frame_packet(PacketType::Tc, apid, seq, &p[..len], out)
+}
+
+/// SLIP-encode `packet` into `out`.
+fn slip_encode(packet: &[u8], out: &mut [u8]) -> Option<usize> {
+    let mut n = 0;
+    let mut put = |b: u8, n: &mut usize| -> Option<()> {
+        *out.get_mut(*n)? = b;
+        *n += 1;
+        Some(())
+    };
+    put(FEND, &mut n)?;
+    for &b in packet {
+        match b {
+            FEND => {
+                put(FESC, &mut n)?;
+                put(TFEND, &mut n)?;
+            }
+            FESC => {
+                put(FESC, &mut n)?;
+                put(TFESC, &mut n)?;
+            }
+            _ => put(b, &mut n)?,
+        }
+    }
+    put(FEND, &mut n)?;
+    Some(n)
+}
+
+/// Check a telecommand space packet (CRC included) and parse its command.
+#[must_use]
+pub fn parse_command(packet: &[u8]) -> Received {
+    let (apid, seq) = if packet.len() >= 4 {
+        (
+            u16::from_be_bytes([packet[0], packet[1]]) & 0x7FF,
+            u16::from_be_bytes([packet[2], packet[3]]) & 0x3FFF,
+        )
+    } else {
+        (0, 0)
+    };
+    let command = check_command(packet, apid);
+    Received { apid, seq, command }
+}
+
+fn check_command(packet: &[u8], apid: u16) -> Result<Command, Reject> {
+    // The reader checks lengths first (and its header parse cannot fail past that).
+    if packet.len() < 8 {
+        return Err(Reject::Truncated);
+    }
+    let reader = match CcsdsPacketReader::new_with_checksum(packet) {
+        Ok(r) => r,
+        Err(spacepackets::CcsdsPacketReadError::CrcError) => return Err(Reject::Crc),
+        Err(_) => return Err(Reject::Truncated),
+    };
+    if reader.packet_type() != PacketType::Tc {
+        return Err(Reject::NotTelecommand);
+    }
+    let data = reader.user_data();
+    let need = |n: u8| {
+        if data.len() == usize::from(n) {
+            Ok(())
+        } else {
+            Err(Reject::WrongLength {
+                expected: n,
+                got: data.len() as u16,
+            })
+        }
+    };
+    let mut g = Get { buf: data, at: 0 };
+    match apid {
+        APID_SET_TIME => {
+            need(9)?;
+            let gps_s = g.f64();
+            let [leap_s] = g.take();
+            if !gps_s.is_finite() {
+                return Err(Reject::NonFinite);
+            }
+            if !(0.0..=1.1e12).contains(&gps_s) || leap_s > 60 {
+                return Err(Reject::OutOfRange);
+            }
+            Ok(Command::SetTime { gps_s, leap_s })
+        }
+        APID_STATE_VECTOR => {
+            need(56)?;
+            let epoch_gps_s = g.f64();
+            let r_m: [f64; 3] = g.f64s();
+            let v_m_s: [f64; 3] = g.f64s();
+            if !(epoch_gps_s.is_finite() && r_m.iter().chain(v_m_s.iter()).all(|c| c.is_finite())) {
+                return Err(Reject::NonFinite);
+            }
+            let rn = libm::sqrt(r_m.iter().map(|c| c * c).sum());
+            let vn = libm::sqrt(v_m_s.iter().map(|c| c * c).sum());
+            if !(6.3e6..=5e7).contains(&rn) || vn >= 12e3 || !(0.0..=1.1e12).contains(&epoch_gps_s)
+            {
+                return Err(Reject::OutOfRange);
+            }
+            Ok(Command::StateVector {
+                epoch_gps_s,
+                r_m,
+                v_m_s,
+            })
+        }
+        APID_RESET_FILTER => {
+            need(1)?;
+            let [k] = g.take();
+            if k == RESET_KEY {
+                Ok(Command::ResetFilter)
+            } else {
+                Err(Reject::OutOfRange)
+            }
+        }
+        APID_SET_MODE => {
+            need(1)?;
+            let [m] = g.take();
+            Mode::from_code(m)
+                .map(Command::SetMode)
+                .ok_or(Reject::OutOfRange)
+        }
+        APID_GATE => {
+            need(4)?;
+            let p = g.f32();
+            if !p.is_finite() {
+                return Err(Reject::NonFinite);
+            }
+            if !(p > 0.0 && p <= 1.0) {
+                return Err(Reject::OutOfRange);
+            }
+            Ok(Command::GateProbability(p))
+        }
+        other => Err(Reject::UnknownApid(other)),
+    }
+}
+
+/// A SLIP deframer with a bounded buffer: feed the link's bytes, get each complete
+/// packet (still to be checked by [`parse_command`] or the ground's parser).
+#[derive(Clone, Debug)]
+pub struct Deframer {
+    buf: [u8; MAX_PACKET],
+    len: usize,
+    escape: bool,
+    bad: bool,
+}
+
+impl Default for Deframer {
+    fn default() -> Self {
+        Deframer::new()
+    }
+}
+
+impl Deframer {
+    /// An empty deframer.
+    #[must_use]
+    pub fn new() -> Deframer {
+        Deframer {
+            buf: [0; MAX_PACKET],
+            len: 0,
+            escape: false,
+            bad: false,
+        }
+    }
+
+    /// Take one byte; a completed frame's packet comes back at its closing `C0`
+    /// (`Err(Reject::Framing)` for a bad escape or an over-long frame). Empty frames
+    /// (back-to-back delimiters) are skipped.
+    pub fn push(&mut self, b: u8) -> Option<Result<&[u8], Reject>> {
+        if b == FEND {
+            let (len, bad) = (self.len, self.bad || self.escape);
+            self.len = 0;
+            self.escape = false;
+            self.bad = false;
+            return match (len, bad) {
+                (_, true) => Some(Err(Reject::Framing)),
+                (0, false) => None,
+                (n, false) => Some(Ok(&self.buf[..n])),
+            };
+        }
+        if self.bad {
+            return None;
+        }
+        let v = if self.escape {
+            self.escape = false;
+            match b {
+                TFEND => FEND,
+                TFESC => FESC,
+                _ => {
+                    self.bad = true;
+                    return None;
+                }
+            }
+        } else if b == FESC {
+            self.escape = true;
+            return None;
+        } else {
+            b
+        };
+        if self.len == MAX_PACKET {
+            self.bad = true;
+            return None;
+        }
+        self.buf[self.len] = v;
+        self.len += 1;
+        None
+    }
+}
