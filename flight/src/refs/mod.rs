@@ -5,6 +5,7 @@
 pub mod earth;
 pub mod field;
 pub mod orbit;
+pub mod service;
 pub mod sun;
 pub mod time;
 
