@@ -44,10 +44,12 @@
 //! `P̃ = P − Q_w` with `H = H_m Φ⁻¹ = [H_α, H_α W]`, and `P ← P̃⁺ + Q_w`. This is the
 //! stochastic-cloning result of Roumeliotis & Burdick (ICRA 2002) for a clone at
 //! `t_m`, without storing the clone: it is exact when no other measurement was fused
-//! inside the window (the star-only case), and otherwise over-states the correlation
-//! by the share of `Q_w` that the intervening updates removed (≤ 3 % for the
-//! magnetometer of `thesis-4` over a 0.2 s window). `Q_w` uses the closed form above
-//! with `Δt = age`.
+//! inside the window (the star-only case). When something was fused (or P was reset or
+//! held at its ceiling) after `t_m`, only the process noise since that moment is
+//! certainly still in P, so `Q_w` covers only that span: `P − Q_w` is then the
+//! propagated covariance of that moment, positive semi-definite by construction, and the
+//! correlation is under-stated rather than over-stated (the conservative side).
+//! `Q_w` uses the closed form above with `Δt` = that span.
 
 use heapless::Deque;
 
@@ -111,6 +113,9 @@ struct State {
     last_gyro: Vec3,
     /// Tags within this many µs of the clock count as on time (a quarter step).
     tol_us: u64,
+    /// Time of the last fusion, initialisation, covariance reset or ceiling: the
+    /// process noise since then is certainly contained in P.
+    t_settled_us: u64,
 }
 
 /// The window between a late measurement's epoch and now.
@@ -233,6 +238,7 @@ impl<const H: usize> Mekf<H> {
             t_us,
             last_gyro: bias,
             tol_us: 0,
+            t_settled_us: t_us,
         });
         self.history.clear();
         self.health.trace_p = trace(&p);
@@ -344,7 +350,11 @@ impl<const H: usize> Mekf<H> {
         let q22 = su2 * dt;
         let k12 = 0.5 * su2 * dt;
         propagate_cov(&mut st.p, &f, q11, k12, q22);
-        self.health.ceilings_applied += ceiling(&mut st.p, &self.cfg.p_ceiling);
+        let held = ceiling(&mut st.p, &self.cfg.p_ceiling);
+        if held > 0 {
+            st.t_settled_us = t_us;
+        }
+        self.health.ceilings_applied += held;
         st.q = q1.canonical();
         st.att = a1;
         st.t_us = t_us;
@@ -663,11 +673,19 @@ impl<const H: usize> Mekf<H> {
             }
         }
         let gate = self.gate3;
-        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg));
+        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg, st));
         let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
         let out = with_window(&mut st.p, q_w.as_ref(), |p| {
             star_kernel(p, hb.as_ref(), &r, &innov, gate)
         })?;
+        if out.correction.is_some() {
+            st.t_settled_us = st.t_us;
+            // The late path's change of coordinates can lose definiteness in f32 when many
+            // late solutions meet a bias still degrees per second uncertain: check (≤ 1 Hz).
+            if hb.is_some() && !cov_positive_definite(&st.p) {
+                return Err(FilterError::Numerical);
+            }
+        }
         let age_s = win.as_ref().map_or(0.0, |w| w.age_s);
         let mut status = FusionStatus {
             sensor: SensorId::Star,
@@ -765,10 +783,16 @@ impl<const H: usize> Mekf<H> {
         let lin = 0.25 * tr * tr;
         let r_var = (sigma * sigma + lin) * l2;
         let gate = self.gate2;
-        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg));
+        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg, st));
         let out = with_window(&mut st.p, q_w.as_ref(), |p| {
             vector_kernel(p, &h, hb.as_ref(), r_var, &innov, gate)
         })?;
+        if out.correction.is_some() {
+            st.t_settled_us = st.t_us;
+            if hb.is_some() && !cov_positive_definite(&st.p) {
+                return Err(FilterError::Numerical);
+            }
+        }
         let inv_l = rsqrt_near_one(l2);
         let mut status = FusionStatus {
             sensor: SensorId::Vector(m.slot),
@@ -965,17 +989,22 @@ fn vector_kernel(
     })
 }
 
-/// `Q_w`, the process noise of a late measurement's window (module docs).
-fn window_noise(w: &Window, cfg: &FilterConfig) -> Cov {
+/// `Q_w`, the process noise of a late measurement's window that P certainly still
+/// holds: over the whole window when nothing was fused (or reset) inside it, otherwise
+/// only since the last fusion (module docs). Then `P − Q_w` is the propagated covariance
+/// of that instant, positive semi-definite by construction.
+fn window_noise(w: &Window, cfg: &FilterConfig, st: &State) -> Cov {
     let g = cfg.gyro;
     let (sv2, su2) = (
         g.arw_rad_sqrt_s * g.arw_rad_sqrt_s,
         g.rrw_rad_s_sqrt_s * g.rrw_rad_s_sqrt_s,
     );
-    let t = w.age_s;
+    let since = st.t_us.saturating_sub(st.t_settled_us) as u32 as f32 * 1e-6;
+    let t = if since < w.age_s { since } else { w.age_s };
+    let share = if w.age_s > 0.0 { t / w.age_s } else { 0.0 };
     Cov {
         a: Mat3::identity() * (sv2 * t + su2 * t * t * t / 3.0),
-        b: w.w * (-0.5 * su2 * t),
+        b: w.w * (-0.5 * su2 * t * share),
         c: Mat3::identity() * (su2 * t),
     }
 }
@@ -1080,6 +1109,41 @@ fn condition(p: &mut Cov, floor: &[f32; 2], health: &mut Health) -> Result<(), R
     Ok(())
 }
 
+/// True when P is positive definite: an LDLᵀ factorisation of the 6×6 matrix with every
+/// pivot positive (36 multiply-adds and 6 divisions, no square root).
+fn cov_positive_definite(p: &Cov) -> bool {
+    let mut a = [[0.0f32; 6]; 6];
+    for i in 0..3 {
+        for j in 0..3 {
+            a[i][j] = p.a[(i, j)];
+            a[i][3 + j] = p.b[(i, j)];
+            a[3 + j][i] = p.b[(i, j)];
+            a[3 + i][3 + j] = p.c[(i, j)];
+        }
+    }
+    let mut l = [[0.0f32; 6]; 6];
+    let mut d = [0.0f32; 6];
+    for j in 0..6 {
+        let mut dj = a[j][j];
+        for k in 0..j {
+            dj -= l[j][k] * l[j][k] * d[k];
+        }
+        if !(dj > 0.0 && dj.is_finite()) {
+            return false;
+        }
+        d[j] = dj;
+        let inv = 1.0 / dj;
+        for i in j + 1..6 {
+            let mut v = a[i][j];
+            for k in 0..j {
+                v -= l[i][k] * l[j][k] * d[k];
+            }
+            l[i][j] = v * inv;
+        }
+    }
+    true
+}
+
 /// True when no element of P is NaN or ±Inf. With an FPU: the sum of the entries
 /// (each far below 1e38) is finite exactly when every entry is — 20 additions and one
 /// test. In soft float an addition costs ~100 instructions, so the exponent fields are
@@ -1100,6 +1164,7 @@ fn cov_finite(p: &Cov) -> bool {
 /// re-initialisation requested, the cause recorded.
 fn recover(st: &mut State, cfg: &FilterConfig, health: &mut Health, cause: RecoveryCause) {
     st.p = initial_cov(cfg);
+    st.t_settled_us = st.t_us;
     if !(st.q.is_finite() && st.q.normalized().is_some()) {
         st.q = Quat::IDENTITY;
     }

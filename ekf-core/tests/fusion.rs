@@ -344,3 +344,36 @@ fn a_gap_in_the_gyro_samples_resynchronises_the_clock() {
     f.propagate([0.0; 3], t + 5_100_000).unwrap();
     assert_eq!(f.estimate().unwrap().t_us, t + 5_100_000);
 }
+
+#[test]
+fn repeated_late_solutions_never_leave_p_indefinite() {
+    // Found by `cargo fuzz run filter_api`: sets of five identical 0.375 s-late star
+    // solutions against a 30° / 3 °/s prior while turning at 70 °/s. Before the fix the
+    // window noise was subtracted again after each fusion and P went indefinite (a NaN
+    // body-axis σ). Now P stays positive definite, or the recovery path resets it.
+    let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
+    f.init([0.5, 0.5, 0.5, 0.5], [0.01, -0.02, 0.03], 0)
+        .unwrap();
+    let mut t = 0u64;
+    for _ in 0..15 {
+        t += 50_000;
+        f.propagate([0.84, -1.2, 1.25], t).unwrap();
+    }
+    let e = f.estimate().unwrap();
+    for k in 0..20u32 {
+        let q = [0.37 + 1e-4 * k as f32, 0.37, -0.1, 0.85];
+        let star = Measurement::Star(StarMeasurement {
+            q_eci_to_tracker: q,
+            t_us: e.t_us - 375_000,
+        });
+        f.update(&[star; 5]).unwrap();
+        let est = f.estimate().unwrap();
+        assert!(
+            est.sigma.iter().all(|s| s.is_finite() && *s > 0.0),
+            "σ {:?}",
+            est.sigma
+        );
+        let p = p64(&f);
+        assert!(p.cholesky().is_some(), "P indefinite after set {k}");
+    }
+}
