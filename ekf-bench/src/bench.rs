@@ -118,18 +118,27 @@ fn synthetic_sun1(cfg: &FilterConfig, q: [f32; 4], r: [f32; 3], t_us: u64) -> Me
     })
 }
 
+/// The flight filter started from the recording's first star-tracker solution, and a
+/// measurement buffer.
+fn start(cfg: FilterConfig) -> Option<(Mekf, [Measurement; 4])> {
+    let star0 = inputs::step(0)?
+        .set
+        .iter()
+        .flatten()
+        .find_map(|m| match m {
+            Measurement::Star(s) => Some(*s),
+            _ => None,
+        })?;
+    let mut f = Mekf::new(cfg).ok()?;
+    f.init_from_star(&star0, [0.0; 3]).ok()?;
+    Some((f, [Measurement::Star(star0); 4]))
+}
+
 /// Run both filters over the recording; `None` if the recording is missing or a filter
 /// refuses it.
 pub fn run<F: FnMut() -> u32>(clock: &mut Clock<F>) -> Option<(Figures, Figures)> {
     let cfg = FilterConfig::thesis_default();
-    let s0 = inputs::step(0)?;
-    let star0 = s0.set.iter().flatten().find_map(|m| match m {
-        Measurement::Star(s) => Some(*s),
-        _ => None,
-    })?;
-    let mut f = Mekf::new(cfg).ok()?;
-    f.init_from_star(&star0, [0.0; 3]).ok()?;
-    let mut buf = [Measurement::Star(star0); 4];
+    let (mut f, mut buf) = start(cfg)?;
     for k in 1..=WARM_UP {
         let s = inputs::step(k)?;
         f.propagate(s.gyro?, s.t_us).ok()?;
@@ -262,14 +271,7 @@ pub fn sqrt_costs<F: FnMut() -> u32>(clock: &mut Clock<F>) -> (u64, u64, u64) {
 /// frame that makes the calls (the probe reads the stack pointer there).
 pub fn flight_only(at_call: &mut dyn FnMut()) -> Option<u32> {
     let cfg = FilterConfig::thesis_default();
-    let s0 = inputs::step(0)?;
-    let star0 = s0.set.iter().flatten().find_map(|m| match m {
-        Measurement::Star(s) => Some(*s),
-        _ => None,
-    })?;
-    let mut f = Mekf::new(cfg).ok()?;
-    f.init_from_star(&star0, [0.0; 3]).ok()?;
-    let mut buf = [Measurement::Star(star0); 4];
+    let (mut f, mut buf) = start(cfg)?;
     let mut rep = UpdateReport::default();
     let mut k = 1;
     let mut fused = 0u32;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::{llvm_size, root, run, sizes};
+use crate::{build_lib_for_size, llvm_size, root, run, sizes};
 
 /// The recording the benchmark reads.
 const RECORDING: &str = "ekf-bench/data/thesis4-60s.bin";
@@ -313,26 +313,7 @@ fn stack_probe(elf: &Path, tag: &str) -> Result<u64, String> {
 }
 
 fn ekf_core_text(target: &str) -> Result<u64, String> {
-    let mut cmd = Command::new("cargo");
-    if target.starts_with("msp430") {
-        cmd.args(["+nightly", "build", "-Z", "build-std=core"]);
-    } else {
-        cmd.arg("build");
-    }
-    cmd.args([
-        "--quiet",
-        "--profile",
-        "size",
-        "--target",
-        target,
-        "-p",
-        "ekf-core",
-    ]);
-    run(&mut cmd)?;
-    let lib = root()
-        .join("target")
-        .join(target)
-        .join("size/libekf_core.rlib");
+    let lib = build_lib_for_size(target, "ekf-core")?;
     Ok(sizes(&llvm_size()?, &lib)?.0)
 }
 

@@ -106,27 +106,7 @@ fn size() -> Result<(), String> {
         "msp430-none-elf",
     ] {
         for krate in ["ekf-core", "sensor-drivers"] {
-            let mut cmd = Command::new("cargo");
-            if target.starts_with("msp430") {
-                cmd.args(["+nightly", "build", "-Z", "build-std=core"]);
-            } else {
-                cmd.arg("build");
-            }
-            cmd.args([
-                "--quiet",
-                "--profile",
-                "size",
-                "--target",
-                target,
-                "-p",
-                krate,
-            ]);
-            run(&mut cmd)?;
-            let lib = root()
-                .join("target")
-                .join(target)
-                .join("size")
-                .join(format!("lib{}.rlib", krate.replace('-', "_")));
+            let lib = build_lib_for_size(target, krate)?;
             let (t, d, b) = sizes(&ls, &lib)?;
             println!("{target:<24} {krate:<16} {t:>10} {d:>10} {b:>10}");
         }
@@ -141,6 +121,32 @@ fn size() -> Result<(), String> {
         "flash = text + data; static RAM = data + bss. Library rows are the crate's own object code."
     );
     Ok(())
+}
+
+/// Build `krate` with the `size` profile (release without LTO) for `target` (nightly
+/// `-Z build-std=core` for msp430); returns the path of its rlib.
+pub(crate) fn build_lib_for_size(target: &str, krate: &str) -> Result<PathBuf, String> {
+    let mut cmd = Command::new("cargo");
+    if target.starts_with("msp430") {
+        cmd.args(["+nightly", "build", "-Z", "build-std=core"]);
+    } else {
+        cmd.arg("build");
+    }
+    cmd.args([
+        "--quiet",
+        "--profile",
+        "size",
+        "--target",
+        target,
+        "-p",
+        krate,
+    ]);
+    run(&mut cmd)?;
+    Ok(root()
+        .join("target")
+        .join(target)
+        .join("size")
+        .join(format!("lib{}.rlib", krate.replace('-', "_"))))
 }
 
 /// Release build of `firmware-stm32` for the flight target; returns the ELF's path.
