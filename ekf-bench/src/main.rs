@@ -6,7 +6,7 @@
 #![cfg_attr(target_os = "none", no_std, no_main)]
 #![forbid(unsafe_code)]
 
-use ekf_bench::bench::{Figures, RATES_DEG_S};
+use ekf_bench::bench::Figures;
 
 fn report(
     unit: &dyn Fn(u64) -> u64,
@@ -28,7 +28,6 @@ fn report(
             "propagate_2dps",
             "propagate_10dps",
         ][i];
-        let _ = RATES_DEG_S[i];
         print(name, key, unit(r.mean()));
     }
     print(name, "steps_timed", u64::from(f.step.n));

@@ -673,40 +673,19 @@ impl<const H: usize> Mekf<H> {
             }
         }
         let gate = self.gate3;
-        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg, st));
         let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
-        let out = with_window(&mut st.p, q_w.as_ref(), |p| {
+        let out = fuse(st, &self.cfg, win.as_ref(), dx, |p| {
             star_kernel(p, hb.as_ref(), &r, &innov, gate)
         })?;
-        if out.correction.is_some() {
-            st.t_settled_us = st.t_us;
-            // The late path's change of coordinates can lose definiteness in f32 when many
-            // late solutions meet a bias still degrees per second uncertain: check (≤ 1 Hz).
-            if hb.is_some() && !cov_positive_definite(&st.p) {
-                return Err(FilterError::Numerical);
-            }
-        }
-        let age_s = win.as_ref().map_or(0.0, |w| w.age_s);
-        let mut status = FusionStatus {
+        Ok(FusionStatus {
             sensor: SensorId::Star,
-            outcome: Outcome::Gated {
-                test_ratio: out.nis / gate,
-            },
+            outcome: out.outcome(gate),
             dof: 3,
             innov: innov.into(),
             innov_var: out.s_diag,
             nis: out.nis,
-            age_s,
-        };
-        if let Some(corr) = out.correction {
-            for (x, c) in dx.iter_mut().zip(corr.iter()) {
-                *x += c;
-            }
-            status.outcome = Outcome::Fused {
-                test_ratio: out.nis / gate,
-            };
-        }
-        Ok(status)
+            age_s: win.as_ref().map_or(0.0, |w| w.age_s),
+        })
     }
 
     fn fuse_vector(
@@ -783,22 +762,13 @@ impl<const H: usize> Mekf<H> {
         let lin = 0.25 * tr * tr;
         let r_var = (sigma * sigma + lin) * l2;
         let gate = self.gate2;
-        let q_w = win.as_ref().map(|w| window_noise(w, &self.cfg, st));
-        let out = with_window(&mut st.p, q_w.as_ref(), |p| {
+        let out = fuse(st, &self.cfg, win.as_ref(), dx, |p| {
             vector_kernel(p, &h, hb.as_ref(), r_var, &innov, gate)
         })?;
-        if out.correction.is_some() {
-            st.t_settled_us = st.t_us;
-            if hb.is_some() && !cov_positive_definite(&st.p) {
-                return Err(FilterError::Numerical);
-            }
-        }
         let inv_l = rsqrt_near_one(l2);
-        let mut status = FusionStatus {
+        Ok(FusionStatus {
             sensor: SensorId::Vector(m.slot),
-            outcome: Outcome::Gated {
-                test_ratio: out.nis / gate,
-            },
+            outcome: out.outcome(gate),
             dof: 2,
             innov: [innov[0] * inv_l, innov[1] * inv_l, 0.0],
             innov_var: [
@@ -808,16 +778,7 @@ impl<const H: usize> Mekf<H> {
             ],
             nis: out.nis,
             age_s: win.as_ref().map_or(0.0, |w| w.age_s),
-        };
-        if let Some(corr) = out.correction {
-            for (x, c) in dx.iter_mut().zip(corr.iter()) {
-                *x += c;
-            }
-            status.outcome = Outcome::Fused {
-                test_ratio: out.nis / gate,
-            };
-        }
-        Ok(status)
+        })
     }
 }
 
@@ -827,6 +788,46 @@ struct KernelOut {
     nis: f32,
     s_diag: [f32; 3],
     correction: Option<[f32; 6]>,
+}
+
+impl KernelOut {
+    /// Fused or gated, with the test ratio against `gate`.
+    fn outcome(&self, gate: f32) -> Outcome {
+        let test_ratio = self.nis / gate;
+        if self.correction.is_some() {
+            Outcome::Fused { test_ratio }
+        } else {
+            Outcome::Gated { test_ratio }
+        }
+    }
+}
+
+/// One fusion on the state: the kernel on P (or, for a late measurement, on `P − Q_w`,
+/// [`with_window`]); when it fused, the correction is added to the set's `dx`, the
+/// settle time moves to now, and a late fusion — whose change of coordinates can lose
+/// definiteness in f32 when many late solutions meet a bias still degrees per second
+/// uncertain — is checked positive definite (`Err(Numerical)` sends the caller down
+/// the recovery path). Inlined into both callers, as the code it replaced was.
+#[inline(always)]
+fn fuse(
+    st: &mut State,
+    cfg: &FilterConfig,
+    win: Option<&Window>,
+    dx: &mut [f32; 6],
+    kernel: impl FnOnce(&mut Cov) -> Result<KernelOut, FilterError>,
+) -> Result<KernelOut, FilterError> {
+    let q_w = win.map(|w| window_noise(w, cfg, st));
+    let out = with_window(&mut st.p, q_w.as_ref(), kernel)?;
+    if let Some(corr) = out.correction {
+        st.t_settled_us = st.t_us;
+        if win.is_some() && !cov_positive_definite(&st.p) {
+            return Err(FilterError::Numerical);
+        }
+        for (x, c) in dx.iter_mut().zip(corr.iter()) {
+            *x += c;
+        }
+    }
+    Ok(out)
 }
 
 /// The star-tracker update, `H = [I, H_β]`, on the (windowed) covariance `p`.

@@ -6,9 +6,8 @@
 mod common;
 
 use common::truth::{self, Truth};
-use common::{V3, att_error, chi2_mean_band, q32, q64, qexp, qmul, us, v32};
-use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
-use nalgebra::{Matrix6, Vector6};
+use common::{chi2_mean_band, nees, q32, start_from_p0, us, v32};
+use ekf_core::{FilterConfig, Measurement, StarMeasurement};
 
 const RUNS: usize = 30;
 const DURATION_S: f64 = 300.0;
@@ -25,19 +24,12 @@ fn mean_nees_is_inside_its_95_percent_band() {
         let seed = 1000 + run as u64;
         let tc = truth::thesis_like(seed);
         let mut truth = Truth::new(tc.clone(), seed);
-        let mut cfg = FilterConfig::thesis_default();
-        cfg.initial_sigma.attitude_rad = sig_att as f32;
-        cfg.initial_sigma.bias_rad_s = sig_bias as f32;
-        let mut f = Mekf::new(cfg).unwrap();
-        // Initial errors drawn from P₀: q̂ = exp(−δ) ⊗ q so that δθ(0) = δ.
-        let da = truth.randn3() * sig_att;
-        let db = truth.randn3() * sig_bias;
-        f.init(
-            q32(&qmul(&qexp(&(-da)), &truth.q())),
-            v32(&(tc.bias0 - db)),
-            0,
-        )
-        .unwrap();
+        let mut f = start_from_p0(
+            &mut truth,
+            FilterConfig::thesis_default(),
+            sig_att,
+            sig_bias,
+        );
         let steps = (DURATION_S / tc.dt).round() as usize;
         for k in 1..=steps {
             let s = truth.step();
@@ -49,17 +41,7 @@ fn mean_nees_is_inside_its_95_percent_band() {
                 })])
                 .unwrap();
             }
-            let e = f.estimate().unwrap();
-            let p = Matrix6::from_fn(|i, j| f.covariance().unwrap()[i][j] as f64);
-            let att = att_error(&s.q, &q64(e.q_eci_to_body));
-            let bias: V3 = s.bias
-                - V3::new(
-                    e.gyro_bias_rad_s[0] as f64,
-                    e.gyro_bias_rad_s[1] as f64,
-                    e.gyro_bias_rad_s[2] as f64,
-                );
-            let dx = Vector6::new(att.x, att.y, att.z, bias.x, bias.y, bias.z);
-            let nees = (dx.transpose() * p.try_inverse().unwrap() * dx)[(0, 0)];
+            let nees = nees(&f, &s);
             time_avg += nees;
             count += 1;
             for (c, &t) in CHECK_TIMES_S.iter().enumerate() {

@@ -5,23 +5,13 @@
 mod common;
 
 use common::truth::{self, Truth, TruthConfig};
-use common::{M3, V3, att_error, chi2_mean_band, q32, q64, qexp, qmul, skew, us, v32};
+use common::{M3, V3, chi2_mean_band, nees, q32, q64, skew, start_from_p0, us, v32};
 use ekf_core::{
     FilterConfig, FilterError, Measurement, Mekf, Outcome, RecoveryCause, StarMeasurement,
     UpdateReport, VectorMeasurement,
 };
-use nalgebra::{Matrix3x6, Matrix6, Vector6};
+use nalgebra::{Matrix3x6, Matrix6};
 use std::collections::VecDeque;
-
-/// The 6-state NEES of the filter against the truth sample.
-fn nees(f: &Mekf, s: &truth::Sample) -> f64 {
-    let e = f.estimate().unwrap();
-    let p = Matrix6::from_fn(|i, j| f.covariance().unwrap()[i][j] as f64);
-    let att = att_error(&s.q, &q64(e.q_eci_to_body));
-    let b = s.bias - V3::from(e.gyro_bias_rad_s.map(f64::from));
-    let dx = Vector6::new(att.x, att.y, att.z, b.x, b.y, b.z);
-    (dx.transpose() * p.try_inverse().unwrap() * dx)[(0, 0)]
-}
 
 #[test]
 fn nees_with_late_star_solutions_is_inside_its_band() {
@@ -41,18 +31,12 @@ fn nees_with_late_star_solutions_is_inside_its_band() {
             ..truth::thesis_like(seed)
         };
         let mut truth = Truth::new(tc.clone(), seed);
-        let mut cfg = FilterConfig::thesis_default();
-        cfg.initial_sigma.attitude_rad = sig_att as f32;
-        cfg.initial_sigma.bias_rad_s = sig_bias as f32;
-        let mut f = Mekf::new(cfg).unwrap();
-        let da = truth.randn3() * sig_att;
-        let db = truth.randn3() * sig_bias;
-        f.init(
-            q32(&qmul(&qexp(&(-da)), &truth.q())),
-            v32(&(tc.bias0 - db)),
-            0,
-        )
-        .unwrap();
+        let mut f = start_from_p0(
+            &mut truth,
+            FilterConfig::thesis_default(),
+            sig_att,
+            sig_bias,
+        );
         let mut pending: VecDeque<(usize, StarMeasurement)> = VecDeque::new();
         let mut report = UpdateReport::default();
         for k in 1..=(AT_S / tc.dt).round() as usize {

@@ -10,6 +10,20 @@ use host_sim::scenario::{Scenario, thesis_rms_deg};
 
 const SEEDS: u64 = 16;
 
+/// One run of `sc` without logs.
+fn fly(sc: &Scenario, seed: u64) -> Summary {
+    run(
+        sc,
+        RunOptions {
+            seed,
+            log: false,
+            series_every: 0,
+        },
+    )
+    .unwrap()
+    .summary
+}
+
 /// Run `name` for seeds 1..=SEEDS on two threads.
 fn runs(name: &str) -> Vec<Summary> {
     let sc = Scenario::built_in(name).unwrap();
@@ -19,23 +33,7 @@ fn runs(name: &str) -> Vec<Summary> {
             .chunks(seeds.len().div_ceil(2))
             .map(|chunk| {
                 let sc = sc.clone();
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&seed| {
-                            run(
-                                &sc,
-                                RunOptions {
-                                    seed,
-                                    log: false,
-                                    series_every: 0,
-                                },
-                            )
-                            .unwrap()
-                            .summary
-                        })
-                        .collect::<Vec<_>>()
-                })
+                s.spawn(move || chunk.iter().map(|&seed| fly(&sc, seed)).collect::<Vec<_>>())
             })
             .collect();
         handles
@@ -178,16 +176,7 @@ fn late_star_solutions_cost_only_the_gyro_drift_over_the_latency() {
     // the 0.0127° the orbit-rate rotation would add in 0.2 s if applied as current.
     let mut sc = Scenario::built_in("thesis-1").unwrap();
     sc.star_tracker.latency_s = 0.2;
-    let s = run(
-        &sc,
-        RunOptions {
-            seed: 3,
-            log: false,
-            series_every: 0,
-        },
-    )
-    .unwrap()
-    .summary;
+    let s = fly(&sc, 3);
     let floor = 0.0204f64.to_radians();
     let arw = 0.028f64.to_radians();
     let want = (floor * floor + arw * arw * 0.2).sqrt().to_degrees();
@@ -214,16 +203,7 @@ fn field_model_mismatch_is_caught_by_the_gate() {
     sc.field.truth = host_sim::field::FieldModel::Wmm;
     sc.field.flight = host_sim::field::FieldModel::Dipole;
     sc.duration_s = Some(1500.0);
-    let s = run(
-        &sc,
-        RunOptions {
-            seed: 2,
-            log: false,
-            series_every: 0,
-        },
-    )
-    .unwrap()
-    .summary;
+    let s = fly(&sc, 2);
     println!(
         "WMM truth, dipole reference: mag used {} gated {}, RMS {:?}",
         s.used.mag, s.gated.mag, s.rms_deg
@@ -297,16 +277,7 @@ fn faster_gyro_rates_fly_at_the_star_tracker_floor() {
         sc.step_s = step;
         sc.star_tracker.latency_s = 0.2;
         sc.duration_s = Some(2500.0);
-        let s = run(
-            &sc,
-            RunOptions {
-                seed: 3,
-                log: false,
-                series_every: 0,
-            },
-        )
-        .unwrap()
-        .summary;
+        let s = fly(&sc, 3);
         println!(
             "step {step} s: RMS {:?}, 1σ {:?}, in 3σ {:?}, star used/gated {}/{}",
             s.rms_deg, s.sigma_rms_deg, s.in_3sigma, s.used.star, s.gated.star
@@ -343,16 +314,7 @@ fn an_anisotropic_mounted_star_tracker_is_weighted_per_axis() {
     sc.star_tracker.mount_euler_321_deg = d.mount_euler_321_deg;
     sc.star_tracker.latency_s = d.latency_s;
     sc.duration_s = Some(2500.0);
-    let s = run(
-        &sc,
-        RunOptions {
-            seed: 4,
-            log: false,
-            series_every: 0,
-        },
-    )
-    .unwrap()
-    .summary;
+    let s = fly(&sc, 4);
     println!(
         "70/70/490″ tracker mounted {:?}°: RMS {:?}, 1σ {:?}, in 3σ {:?}, NEES {:.2}, star NIS {:.3}",
         d.mount_euler_321_deg,

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::{build_lib_for_size, llvm_size, root, run, sizes};
+use crate::{build_lib_for_size, llvm_size, qemu_command, root, run, sizes};
 
 /// The recording the benchmark reads.
 const RECORDING: &str = "ekf-bench/data/thesis4-60s.bin";
@@ -122,26 +122,6 @@ fn tool(name: &str) -> Result<PathBuf, String> {
             p.display()
         ))
     }
-}
-
-fn qemu_command(elf: &Path) -> Command {
-    let mut c = Command::new("qemu-system-arm");
-    c.args([
-        "-cpu",
-        "cortex-m4",
-        "-machine",
-        "netduinoplus2",
-        "-nographic",
-        // One virtual nanosecond per instruction: SysTick counts instructions.
-        "-icount",
-        "shift=0",
-        "-semihosting-config",
-        "enable=on,target=native",
-        "-kernel",
-    ])
-    .arg(elf)
-    .current_dir(root());
-    c
 }
 
 fn missing_qemu() -> String {

@@ -165,22 +165,29 @@ fn build_firmware() -> Result<PathBuf, String> {
 
 fn qemu() -> Result<(), String> {
     let fw = build_firmware()?;
-    let out = run(Command::new("qemu-system-arm")
-        .args([
-            "-cpu",
-            "cortex-m4",
-            "-machine",
-            "netduinoplus2",
-            "-nographic",
-            // One virtual nanosecond per instruction: the firmware's SysTick readings
-            // then count instructions (see firmware-stm32).
-            "-icount",
-            "shift=0",
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-kernel",
-        ])
-        .arg(&fw))?;
+    let out = run(&mut qemu_command(&fw))?;
     print!("{out}");
     Ok(())
+}
+
+/// `qemu-system-arm` on the netduinoplus2 (STM32F405) with semihosting and
+/// `-icount shift=0`: one virtual nanosecond per instruction, so SysTick readings count
+/// instructions (see firmware-stm32 and ekf-bench).
+pub(crate) fn qemu_command(elf: &Path) -> Command {
+    let mut c = Command::new("qemu-system-arm");
+    c.args([
+        "-cpu",
+        "cortex-m4",
+        "-machine",
+        "netduinoplus2",
+        "-nographic",
+        "-icount",
+        "shift=0",
+        "-semihosting-config",
+        "enable=on,target=native",
+        "-kernel",
+    ])
+    .arg(elf)
+    .current_dir(root());
+    c
 }

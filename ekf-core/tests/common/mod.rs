@@ -108,3 +108,33 @@ pub fn chi2_mean_band(n: f64) -> (f64, f64) {
     };
     (f(-1.0), f(1.0))
 }
+
+/// A filter for `cfg` with P₀ of `sig_att` rad and `sig_bias` rad/s, started with errors
+/// drawn from that P₀ (q̂ = exp(−δ) ⊗ q so that δθ(0) = δ) at the truth's t = 0.
+pub fn start_from_p0(
+    truth: &mut truth::Truth,
+    mut cfg: ekf_core::FilterConfig,
+    sig_att: f64,
+    sig_bias: f64,
+) -> ekf_core::Mekf {
+    cfg.initial_sigma.attitude_rad = sig_att as f32;
+    cfg.initial_sigma.bias_rad_s = sig_bias as f32;
+    let mut f = ekf_core::Mekf::new(cfg).unwrap();
+    let da = truth.randn3() * sig_att;
+    let db = truth.randn3() * sig_bias;
+    let bias0 = truth.cfg.bias0;
+    f.init(q32(&qmul(&qexp(&(-da)), &truth.q())), v32(&(bias0 - db)), 0)
+        .unwrap();
+    f
+}
+
+/// The 6-state NEES of the filter (body-axis attitude error, bias error) against a
+/// truth sample.
+pub fn nees(f: &ekf_core::Mekf, s: &truth::Sample) -> f64 {
+    let e = f.estimate().unwrap();
+    let p = nalgebra::Matrix6::from_fn(|i, j| f.covariance().unwrap()[i][j] as f64);
+    let att = att_error(&s.q, &q64(e.q_eci_to_body));
+    let b = s.bias - V3::from(e.gyro_bias_rad_s.map(f64::from));
+    let dx = nalgebra::Vector6::new(att.x, att.y, att.z, b.x, b.y, b.z);
+    (dx.transpose() * p.try_inverse().unwrap() * dx)[(0, 0)]
+}
