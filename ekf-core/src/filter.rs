@@ -205,6 +205,27 @@ impl<const H: usize> Mekf<H> {
         (self.gate3, self.gate2)
     }
 
+    /// Change the χ² gate probability in flight (a telecommand): both thresholds are
+    /// recomputed; refused, with nothing changed, unless `p` is in (0, 1].
+    pub fn set_gate_probability(&mut self, p: f32) -> Result<(), ConfigError> {
+        let mut cfg = self.cfg;
+        cfg.gate_probability = p;
+        cfg.validate()?;
+        let (g3, g2) = cfg.gate_thresholds();
+        self.cfg = cfg;
+        self.gate3 = g3;
+        self.gate2 = g2;
+        Ok(())
+    }
+
+    /// Forget the estimate: the filter is uninitialised until the next `init_*` (a
+    /// reset command). The counters are kept.
+    pub fn forget(&mut self) {
+        self.state = None;
+        self.history.clear();
+        self.health.reinit_requested = false;
+    }
+
     /// True once an `init_*` call has succeeded.
     #[must_use]
     pub fn is_initialised(&self) -> bool {

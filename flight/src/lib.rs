@@ -10,5 +10,7 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod app;
 pub mod link;
+pub mod ports;
 pub mod refs;

@@ -21,6 +21,10 @@
 //! | | | last recovery | u8 | 0 none, 1 non-finite, 2 not positive definite, 3 divergence, 4 time gap |
 //! | | | mode transitions | u16 | count |
 //! | | | last tick | u32 | instructions or cycles, 0 when not measured |
+//! | 0x103 | status (1 Hz) | mode, mode transitions | u8, u16 | [`Mode`], count |
+//! | | | time known, orbit source | u8, u8 | 0/1; 0 none, 1 GPS, 2 uplink |
+//! | | | orbit epoch | f64 | GPS s of the fix or uplink in use |
+//! | | | counters: IMU faults, sun faults, sun invalid, star faults, star invalid, references unavailable, GPS fixes, GPS errors, commands accepted, rejected, filter inits, TM dropped | 12 × u32 | counts |
 //! | 0x1F0 | command verdict | command APID | u16 | |
 //! | | | command sequence count | u16 | |
 //! | | | verdict | u8 | 0 accepted, else [`Reject`] code |
@@ -40,7 +44,10 @@
 //! packet carries the reason.
 
 use arbitrary_int::{u11, u14};
-use spacepackets::{CcsdsPacketCreator, CcsdsPacketReader, PacketType, SpHeader};
+use spacepackets::{CcsdsPacketCreator, CcsdsPacketReader, ChecksumType, PacketType, SpHeader};
+
+use crate::app::Counters;
+use crate::refs::service::OrbitSource;
 
 /// Attitude telemetry APID.
 pub const APID_ATTITUDE: u16 = 0x100;
@@ -48,6 +55,8 @@ pub const APID_ATTITUDE: u16 = 0x100;
 pub const APID_SENSORS: u16 = 0x101;
 /// Health telemetry APID.
 pub const APID_HEALTH: u16 = 0x102;
+/// Application-status telemetry APID.
+pub const APID_APP: u16 = 0x103;
 /// Command-verdict telemetry APID.
 pub const APID_VERDICT: u16 = 0x1F0;
 /// Set-time command APID.
@@ -370,6 +379,32 @@ pub fn health_payload(h: &ekf_core::Health, mode_transitions: u16, last_tick: u3
     out
 }
 
+#[cfg(feature = "fast-crc")]
+type CrcTable = crc::Table<16>;
+#[cfg(not(feature = "fast-crc"))]
+type CrcTable = crc::Table<1>;
+
+/// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final XOR: the
+/// CCSDS packet error control), one table in flash: 512 bytes, or the 8 KiB
+/// slice-by-16 table with the `fast-crc` feature (the simulator's).
+static CRC16: crc::Crc<u16, CrcTable> = crc::Crc::<u16, CrcTable>::new(&crc::CRC_16_IBM_3740);
+
+fn crc16(data: &[u8]) -> u16 {
+    CRC16.checksum(data)
+}
+
+/// The packet's header and data field, once its length and CRC are checked.
+fn read_packet(packet: &[u8]) -> Result<CcsdsPacketReader<'_>, Reject> {
+    let reader = CcsdsPacketReader::new(packet, Some(ChecksumType::WithCrc16ButIgnored))
+        .map_err(|_| Reject::Truncated)?;
+    let n = reader.packet_len();
+    // The CRC over the whole packet, its own field included, is zero when intact.
+    if n < 8 || crc16(&packet[..n]) != 0 {
+        return Err(Reject::Crc);
+    }
+    Ok(reader)
+}
+
 /// Write `payload` as one space packet of type `ty` and APID `apid` with sequence count
 /// `seq` (modulo 2¹⁴) and its CRC, SLIP-framed into `out`; returns the frame length.
 /// `None` when `apid` exceeds 11 bits, the payload is empty or too long, or `out` is
@@ -386,9 +421,15 @@ pub fn frame_packet(
         return None;
     }
     let header = SpHeader::new_for_unseg_tm(u11::new(apid), u14::new(seq & 0x3FFF), 0);
-    let creator = CcsdsPacketCreator::new_with_checksum(header, ty, payload).ok()?;
+    // The creator reserves the packet error control field; it is filled here from the
+    // one CRC table (see `crc16`).
+    let creator =
+        CcsdsPacketCreator::new(header, ty, payload, Some(ChecksumType::WithCrc16ButIgnored))
+            .ok()?;
     let mut packet = [0u8; MAX_PACKET];
     let n = creator.write_to_slice(&mut packet).ok()?;
+    let crc = crc16(&packet[..n - 2]);
+    packet[n - 2..n].copy_from_slice(&crc.to_be_bytes());
     slip_encode(&packet[..n], out)
 }
 
@@ -494,11 +535,7 @@ fn check_command(packet: &[u8], apid: u16) -> Result<Command, Reject> {
     if packet.len() < 8 {
         return Err(Reject::Truncated);
     }
-    let reader = match CcsdsPacketReader::new_with_checksum(packet) {
-        Ok(r) => r,
-        Err(spacepackets::CcsdsPacketReadError::CrcError) => return Err(Reject::Crc),
-        Err(_) => return Err(Reject::Truncated),
-    };
+    let reader = read_packet(packet)?;
     if reader.packet_type() != PacketType::Tc {
         return Err(Reject::NotTelecommand);
     }
@@ -578,6 +615,217 @@ fn check_command(packet: &[u8], apid: u16) -> Result<Command, Reject> {
     }
 }
 
+/// The status packet (APID 0x103).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Status {
+    /// Mode.
+    pub mode: Mode,
+    /// Mode changes since boot.
+    pub mode_transitions: u16,
+    /// On-board GPS time is set (by GPS or command).
+    pub time_known: bool,
+    /// Where the orbit comes from.
+    pub orbit_source: OrbitSource,
+    /// GPS time of the fix or uplink the orbit was propagated from, s.
+    pub orbit_epoch_gps_s: f64,
+    /// The application's counters.
+    pub counters: Counters,
+}
+
+const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + 12 * 4;
+
+impl Status {
+    fn counter_list(c: &Counters) -> [u32; 12] {
+        [
+            c.imu_faults,
+            c.sun_faults,
+            c.sun_invalid,
+            c.star_faults,
+            c.star_invalid,
+            c.ref_unavailable,
+            c.gps_fixes,
+            c.gps_errors,
+            c.commands_accepted,
+            c.commands_rejected,
+            c.inits,
+            c.tm_dropped,
+        ]
+    }
+
+    /// The packet's user data.
+    #[must_use]
+    pub fn payload(&self) -> [u8; STATUS_LEN] {
+        let mut out = [0u8; STATUS_LEN];
+        let mut p = Put {
+            buf: &mut out,
+            at: 0,
+        };
+        let src = match self.orbit_source {
+            OrbitSource::None => 0,
+            OrbitSource::Gps => 1,
+            OrbitSource::Uplink => 2,
+        };
+        p.bytes(&[self.mode as u8]);
+        p.bytes(&self.mode_transitions.to_be_bytes());
+        p.bytes(&[u8::from(self.time_known), src]);
+        p.bytes(&self.orbit_epoch_gps_s.to_be_bytes());
+        for c in Self::counter_list(&self.counters) {
+            p.bytes(&c.to_be_bytes());
+        }
+        out
+    }
+
+    /// Parse a status packet's user data (ground side).
+    #[must_use]
+    pub fn parse(data: &[u8]) -> Option<Status> {
+        if data.len() != STATUS_LEN {
+            return None;
+        }
+        let mut g = Get { buf: data, at: 0 };
+        let [mode] = g.take();
+        let mode_transitions = u16::from_be_bytes(g.take());
+        let [time_known, src] = g.take();
+        let orbit_epoch_gps_s = g.f64();
+        let mut c = [0u32; 12];
+        for x in &mut c {
+            *x = u32::from_be_bytes(g.take());
+        }
+        Some(Status {
+            mode: Mode::from_code(mode)?,
+            mode_transitions,
+            time_known: match time_known {
+                0 => false,
+                1 => true,
+                _ => return None,
+            },
+            orbit_source: match src {
+                0 => OrbitSource::None,
+                1 => OrbitSource::Gps,
+                2 => OrbitSource::Uplink,
+                _ => return None,
+            },
+            orbit_epoch_gps_s,
+            counters: Counters {
+                imu_faults: c[0],
+                sun_faults: c[1],
+                sun_invalid: c[2],
+                star_faults: c[3],
+                star_invalid: c[4],
+                ref_unavailable: c[5],
+                gps_fixes: c[6],
+                gps_errors: c[7],
+                commands_accepted: c[8],
+                commands_rejected: c[9],
+                inits: c[10],
+                tm_dropped: c[11],
+            },
+        })
+    }
+}
+
+/// The health packet (APID 0x102) as the ground reads it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct HealthTm {
+    /// Propagations.
+    pub propagations: u32,
+    /// Measurement resets (updates applied).
+    pub resets: u32,
+    /// Gyro samples refused.
+    pub refused_samples: u32,
+    /// Recoveries.
+    pub recoveries: u32,
+    /// Last recovery cause code (0 none, 1 non-finite, 2 not positive definite, 3
+    /// divergence, 4 time gap).
+    pub last_recovery: u8,
+    /// Mode transitions.
+    pub mode_transitions: u16,
+    /// Cycles or instructions of the last tick, 0 when not measured.
+    pub last_tick: u32,
+}
+
+impl HealthTm {
+    /// Parse a health packet's user data.
+    #[must_use]
+    pub fn parse(data: &[u8]) -> Option<HealthTm> {
+        if data.len() != 23 {
+            return None;
+        }
+        let mut g = Get { buf: data, at: 0 };
+        let mut c = [0u32; 4];
+        for x in &mut c {
+            *x = u32::from_be_bytes(g.take());
+        }
+        let [last_recovery] = g.take();
+        Some(HealthTm {
+            propagations: c[0],
+            resets: c[1],
+            refused_samples: c[2],
+            recoveries: c[3],
+            last_recovery,
+            mode_transitions: u16::from_be_bytes(g.take()),
+            last_tick: u32::from_be_bytes(g.take()),
+        })
+    }
+}
+
+/// A telemetry packet as the ground decodes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Telemetry {
+    /// APID 0x100.
+    Attitude(AttitudeTm),
+    /// APID 0x101: star tracker, then vector slots 0–3.
+    Sensors([SensorCounts; 5]),
+    /// APID 0x102.
+    Health(HealthTm),
+    /// APID 0x103.
+    Status(Status),
+    /// APID 0x1F0: the command's APID and sequence count, and the verdict code.
+    Verdict {
+        /// Command APID.
+        apid: u16,
+        /// Command sequence count.
+        seq: u16,
+        /// 0 accepted, else the [`Reject`] code.
+        code: u8,
+    },
+}
+
+/// Check a telemetry space packet (CRC included) and decode it (ground side); the
+/// sequence count comes with it.
+pub fn parse_telemetry(packet: &[u8]) -> Result<(u16, Telemetry), Reject> {
+    if packet.len() < 8 {
+        return Err(Reject::Truncated);
+    }
+    let reader = read_packet(packet)?;
+    if reader.packet_type() != PacketType::Tm {
+        return Err(Reject::NotTelecommand);
+    }
+    let apid = u16::from_be_bytes([packet[0], packet[1]]) & 0x7FF;
+    let seq = u16::from_be_bytes([packet[2], packet[3]]) & 0x3FFF;
+    let data = reader.user_data();
+    let bad = Reject::WrongLength {
+        expected: 0,
+        got: data.len() as u16,
+    };
+    let tm = match apid {
+        APID_ATTITUDE => Telemetry::Attitude(AttitudeTm::parse(data).ok_or(bad)?),
+        APID_SENSORS => Telemetry::Sensors(parse_sensors(data).ok_or(bad)?),
+        APID_HEALTH => Telemetry::Health(HealthTm::parse(data).ok_or(bad)?),
+        APID_APP => Telemetry::Status(Status::parse(data).ok_or(bad)?),
+        APID_VERDICT if data.len() == 5 => Telemetry::Verdict {
+            apid: u16::from_be_bytes([data[0], data[1]]),
+            seq: u16::from_be_bytes([data[2], data[3]]),
+            code: data[4],
+        },
+        APID_VERDICT => return Err(bad),
+        other => return Err(Reject::UnknownApid(other)),
+    };
+    Ok((seq, tm))
+}
+
 /// A SLIP deframer with a bounded buffer: feed the link's bytes, get each complete
 /// packet (still to be checked by [`parse_command`] or the ground's parser).
 #[derive(Clone, Debug)]
@@ -604,6 +852,36 @@ impl Deframer {
             escape: false,
             bad: false,
         }
+    }
+
+    /// Take bytes from the front of `input` up to the end of the next complete frame
+    /// (consumed from `input`), and return its packet as [`Deframer::push`] would;
+    /// `None` once `input` is used up without completing one. The same as pushing the
+    /// bytes one at a time, with a fast path for the plain bytes inside a frame.
+    pub fn feed(&mut self, input: &mut &[u8]) -> Option<Result<&[u8], Reject>> {
+        let mut done = None;
+        while let Some((&b, rest)) = input.split_first() {
+            *input = rest;
+            if b != FEND && b != FESC && !self.escape && !self.bad && self.len < MAX_PACKET {
+                self.buf[self.len] = b;
+                self.len += 1;
+                continue;
+            }
+            match self.push(b) {
+                None => {}
+                Some(Ok(p)) => {
+                    done = Some(Ok(p.len()));
+                    break;
+                }
+                Some(Err(e)) => {
+                    done = Some(Err(e));
+                    break;
+                }
+            }
+        }
+        // `push` cleared the length at the delimiter; the packet bytes are still in
+        // the buffer.
+        done.map(|r| r.map(|n| &self.buf[..n]))
     }
 
     /// Take one byte; a completed frame's packet comes back at its closing `C0`

@@ -2,19 +2,26 @@
 //!
 //! Truth models (orbit with J2, solar ephemeris and Earth shadow, tilted-dipole and
 //! WMM2025 magnetic field, rigid-body dynamics with switchable disturbance torques)
-//! drive sensor models that speak the sensors' wire protocols ([`wire`]); the
-//! production drivers (`sensor-drivers`) decode those bytes and the production filter
-//! (`ekf-core`) estimates attitude from what they return. See [`run::run`].
+//! drive sensor models that speak the sensors' wire protocols ([`wire`]); the flight
+//! application (`flight`: the production drivers, on-board reference models, modes,
+//! filter and telemetry) flies on those devices, and its telemetry is decoded on the
+//! ground ([`ground`]) and scored against the truth. See [`run::run`].
 
 pub mod astro;
+pub mod devices;
 pub mod dynamics;
 pub mod field;
+pub mod ground;
 pub mod math;
+pub mod metrics;
 pub mod montecarlo;
+pub mod onboard;
 pub mod orbit;
 pub mod output;
 pub mod plots;
+pub mod record;
 pub mod run;
 pub mod scenario;
 pub mod sensors;
 pub mod wire;
+pub mod world;

@@ -219,6 +219,8 @@ pub struct StarConfig {
     pub latency_s: f64,
     /// Wire order of the quaternion: scalar first.
     pub scalar_first: bool,
+    /// Intervals `[start, end]` (s) in which the tracker returns no solution.
+    pub outages: Vec<[f64; 2]>,
 }
 
 impl Default for StarConfig {
@@ -231,6 +233,61 @@ impl Default for StarConfig {
             mount_euler_321_deg: [0.0, 0.0, 30.0],
             latency_s: 0.2,
             scalar_first: true,
+            outages: Vec::new(),
+        }
+    }
+}
+
+/// The GPS receiver (NovAtel OEMV-1G, BESTXYZB once a second on its UART).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GpsConfig {
+    /// Fitted and sending.
+    pub enabled: bool,
+    /// Position error per ECEF axis, 1σ, m (OEMV-1G L1 single point: 1.8 m RMS,
+    /// NovAtel's product sheet).
+    pub position_sigma_m: f64,
+    /// Velocity error per axis, 1σ, m/s (0.03 m/s RMS, same sheet).
+    pub velocity_sigma_m_s: f64,
+    /// GPS − UTC, s (18 since 2017).
+    pub leap_s: f64,
+    /// Intervals `[start, end]` (s) with no fix (an outage).
+    pub outages: Vec<[f64; 2]>,
+}
+
+impl Default for GpsConfig {
+    fn default() -> Self {
+        GpsConfig {
+            enabled: true,
+            position_sigma_m: 1.8,
+            velocity_sigma_m_s: 0.03,
+            leap_s: 18.0,
+            outages: Vec::new(),
+        }
+    }
+}
+
+/// What the ground sends up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GroundConfig {
+    /// Send the set-time command at this time, s (absent: never; GPS sets time).
+    pub set_time_at_s: Option<f64>,
+    /// Uplink a state vector (the ground's orbit determination) at these times, s.
+    pub state_vector_at_s: Vec<f64>,
+    /// Error of an uplinked position per axis, 1σ, m.
+    pub state_vector_sigma_m: f64,
+    /// Error of an uplinked velocity per axis, 1σ, m/s.
+    pub state_vector_sigma_m_s: f64,
+}
+
+impl Default for GroundConfig {
+    fn default() -> Self {
+        GroundConfig {
+            set_time_at_s: Some(0.0),
+            state_vector_at_s: Vec::new(),
+            state_vector_sigma_m: 100.0,
+            state_vector_sigma_m_s: 0.1,
         }
     }
 }
@@ -293,6 +350,10 @@ pub struct Scenario {
     pub star_tracker: StarConfig,
     /// Filter.
     pub filter: FilterTuning,
+    /// GPS receiver.
+    pub gps: GpsConfig,
+    /// Commands from the ground.
+    pub ground: GroundConfig,
 }
 
 impl Default for Scenario {
@@ -312,6 +373,8 @@ impl Default for Scenario {
             sun_sensors: SunConfig::default(),
             star_tracker: StarConfig::default(),
             filter: FilterTuning::default(),
+            gps: GpsConfig::default(),
+            ground: GroundConfig::default(),
         }
     }
 }
@@ -419,6 +482,37 @@ impl Scenario {
         nonneg(self.star_tracker.latency_s, "star_tracker.latency_s")?;
         if self.star_tracker.latency_s > self.filter.max_latency_s {
             return Err("star_tracker.latency_s exceeds filter.max_latency_s".into());
+        }
+        nonneg(self.gps.position_sigma_m, "gps.position_sigma_m")?;
+        nonneg(self.gps.velocity_sigma_m_s, "gps.velocity_sigma_m_s")?;
+        nonneg(self.gps.leap_s, "gps.leap_s")?;
+        nonneg(
+            self.ground.state_vector_sigma_m,
+            "ground.state_vector_sigma_m",
+        )?;
+        nonneg(
+            self.ground.state_vector_sigma_m_s,
+            "ground.state_vector_sigma_m_s",
+        )?;
+        for (k, list) in [
+            ("gps.outages", &self.gps.outages),
+            ("star_tracker.outages", &self.star_tracker.outages),
+        ] {
+            if list
+                .iter()
+                .any(|[a, b]| !(a.is_finite() && b.is_finite() && a <= b))
+            {
+                return Err(format!(
+                    "{k}: each interval must be [start, end] with start ≤ end"
+                ));
+            }
+        }
+        let tick_hz = 1.0 / self.step_s;
+        if (tick_hz - tick_hz.round()).abs() > 1e-6 {
+            return Err(format!(
+                "step_s must be 1/N s (the application ticks at a whole rate), got {}",
+                self.step_s
+            ));
         }
         pos(self.gyro.arw_deg_sqrt_s, "gyro.arw_deg_sqrt_s")?;
         nonneg(self.gyro.rrw_deg_s_sqrt_s, "gyro.rrw_deg_s_sqrt_s")?;

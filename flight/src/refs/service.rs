@@ -98,6 +98,14 @@ impl ReferenceService {
         }
     }
 
+    /// Set GPS − UTC, s (a set-time command); cached references are evaluated again.
+    pub fn set_leap_s(&mut self, leap_s: f64) {
+        if leap_s != self.cfg.leap_s {
+            self.cfg.leap_s = leap_s;
+            self.nodes = [None, None];
+        }
+    }
+
     /// Where the orbit state came from and the epoch of that fix or uplink (GPS s).
     #[must_use]
     pub fn orbit_source(&self) -> (OrbitSource, f64) {

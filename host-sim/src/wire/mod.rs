@@ -6,6 +6,7 @@
 //! encoders, so a constant misread on one side shows up as a failing closed loop.
 
 pub mod adis;
+pub mod gps;
 pub mod nsp;
 pub mod ss411;
 pub mod star;

@@ -13,7 +13,8 @@ const APP_COMMAND: u8 = 0x08;
 /// What the sensor would see now.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SunScene {
-    /// Sun direction in the sensor frame, with the sensor's own errors applied [unit].
+    /// True Sun direction in the sensor frame [unit]; the device applies its own errors
+    /// when it measures.
     pub sun_s: [f64; 3],
     /// The spacecraft is in Earth's shadow.
     pub eclipse: bool,
@@ -31,6 +32,18 @@ pub struct Ss411Device {
     /// The scene, set by the simulator each step.
     pub scene: Rc<RefCell<SunScene>>,
     measured: Option<SunScene>,
+    errors: Option<SunErrors>,
+}
+
+/// A sensor's own errors, applied at each measurement.
+#[derive(Debug)]
+pub struct SunErrors {
+    /// Fixed spatial error of the detector.
+    pub map: crate::sensors::SpatialError,
+    /// White noise per axis, rad.
+    pub white_rad: f64,
+    /// The noise source.
+    pub rng: rand::rngs::StdRng,
 }
 
 impl Ss411Device {
@@ -41,7 +54,14 @@ impl Ss411Device {
             fov_deg,
             scene,
             measured: None,
+            errors: None,
         }
+    }
+
+    /// A sensor whose measurements carry `errors`.
+    pub fn with_errors(mut self, errors: SunErrors) -> Self {
+        self.errors = Some(errors);
+        self
     }
 }
 
@@ -53,7 +73,15 @@ impl Responder for Ss411Device {
     fn respond(&mut self, req: &Request) -> Option<(bool, Vec<u8>)> {
         match (req.mcf & 0x1F, req.data.as_slice()) {
             (APP_COMMAND, [0x00, 0x4F]) => {
-                self.measured = Some(*self.scene.borrow());
+                let mut m = *self.scene.borrow();
+                if let Some(e) = self.errors.as_mut() {
+                    let white = crate::sensors::randn3(&mut e.rng) * e.white_rad;
+                    m.sun_s = e
+                        .map
+                        .apply(&crate::math::V3::from(m.sun_s), (white.x, white.y))
+                        .into();
+                }
+                self.measured = Some(m);
                 Some((true, vec![]))
             }
             (APP_TELEMETRY, [0]) => Some((true, vec![0, 0])),

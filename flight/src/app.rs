@@ -1,0 +1,715 @@
+//! The flight application: one tick per IMU data-ready sample.
+//!
+//! ## The tick
+//!
+//! 1. Read the IMU sample that raised data-ready; propagate the filter to its time.
+//! 2. Poll the sensors whose turn it is: the SS-411s every [`AppConfig::sun_every`]
+//!    ticks, the star tracker once a solution period (see [`AppConfig::star_every`]).
+//!    These NSP exchanges come after propagation, so a slow one delays only the
+//!    fusion and telemetry of its own tick, never the attitude propagation.
+//! 3. Fuse what is ready: the sun vectors (tagged with this tick's time), the star
+//!    solution (tagged with the tracker's image time, so fused late and exactly — see
+//!    `ekf-core`'s late fusion), and the magnetometer of this sample, against the
+//!    on-board Sun and field models at the measurement's time.
+//! 4. Emit telemetry: attitude every tick; sensors, health and application status
+//!    every [`AppConfig::housekeeping_every`] ticks.
+//!
+//! ## Modes
+//!
+//! `Boot` → `WaitImu` (product ID and self-test, retried every tick) → `Coarse` (the
+//! filter starts from the first star solution, or from TRIAD on a sun vector and the
+//! magnetometer once on-board references exist) → `Fine` once a star measurement is
+//! fused → `Coarse` again when none has been fused for [`AppConfig::star_lost_s`].
+//! Each change is counted ([`Status::mode_transitions`]). A filter re-initialisation
+//! request, a reset command or [`AppConfig::imu_fault_limit`] IMU faults in a row make
+//! the filter start again from the next fix (the last one also goes back to
+//! `WaitImu`). `SetMode(Coarse)` holds the star tracker out until `SetMode(Fine)`;
+//! `SetMode(Boot | WaitImu)` repeats the IMU start-up.
+//!
+//! ## Time
+//!
+//! The filter runs on the board's µs clock (the time stamps given to [`FlightApp::tick`]).
+//! On-board GPS time is that clock plus an offset, set by a GPS fix or by the set-time
+//! command; until one of them arrives there are no reference vectors, and only a star
+//! solution can start the filter.
+
+use ekf_core::{
+    FilterConfig, Health, Measurement, Mekf, SensorId, StarMeasurement, UpdateReport,
+    VectorMeasurement,
+};
+use embedded_io::Write;
+use sensor_drivers::novatel::{self, Log};
+
+use crate::link::{
+    self, APID_APP, AttitudeTm, Command, Deframer, MAX_FRAME, Mode, Received, Reject, Status,
+};
+use crate::ports::{Imu, StarCamera, SunSensor};
+use crate::refs::service::{ReferenceService, Refs, ServiceConfig};
+
+/// Vector-sensor slot of each sun sensor and of the magnetometer in the filter
+/// configuration.
+pub const SLOT_SUN: [u8; 2] = [0, 1];
+/// Magnetometer slot.
+pub const SLOT_MAG: u8 = 2;
+
+/// The application's configuration (what is uploaded before flight).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AppConfig {
+    /// The filter (mountings, noise, gates).
+    pub filter: FilterConfig,
+    /// The on-board reference models.
+    pub refs: ServiceConfig,
+    /// Tick rate (the IMU's data-ready rate), Hz.
+    pub tick_hz: u16,
+    /// Ticks between SS-411 polls (4 at 20 Hz: 5 Hz); 0 when none is fitted.
+    pub sun_every: u16,
+    /// Which sun sensors are fitted.
+    pub sun_fitted: [bool; 2],
+    /// Ticks between star-tracker solutions (20 at 20 Hz: 1 Hz); 0 when none is
+    /// fitted. The tracker runs on its own clock: the application polls it one
+    /// solution period after the poll that brought the last new solution (every eighth
+    /// time a tick earlier) and then every tick until the next one arrives, so it locks
+    /// onto the tracker's phase and takes each solution within a tick of its delivery,
+    /// at little more than one exchange per solution.
+    pub star_every: u16,
+    /// Ticks between magnetometer fusions; 0 to fuse none.
+    pub mag_every: u16,
+    /// Magnetometer white noise per axis, 1σ, T (ADIS16405 datasheet figure).
+    pub mag_noise_t: f32,
+    /// `Fine` falls back to `Coarse` after this long without a fused star
+    /// measurement, s.
+    pub star_lost_s: f32,
+    /// Ticks between the housekeeping packets (sensors, health, status).
+    pub housekeeping_every: u16,
+    /// IMU read faults in a row that send the application back to `WaitImu`.
+    pub imu_fault_limit: u16,
+    /// Star-tracker clock minus board clock, s: the tracker's image time tags are
+    /// moved onto the board clock with it.
+    pub star_clock_offset_s: f64,
+}
+
+/// Counters the status packet carries.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Counters {
+    /// IMU read or start-up faults.
+    pub imu_faults: u32,
+    /// Sun-sensor exchange faults (both sensors).
+    pub sun_faults: u32,
+    /// Sun readings the sensor marked invalid, or taken in the on-board model's shadow.
+    pub sun_invalid: u32,
+    /// Star-tracker exchange faults.
+    pub star_faults: u32,
+    /// Star results without a solution.
+    pub star_invalid: u32,
+    /// Ticks on which reference vectors were needed and not available.
+    pub ref_unavailable: u32,
+    /// BESTXYZ fixes taken.
+    pub gps_fixes: u32,
+    /// GPS frames refused (CRC, length, invalid solution).
+    pub gps_errors: u32,
+    /// Commands accepted.
+    pub commands_accepted: u32,
+    /// Commands refused.
+    pub commands_rejected: u32,
+    /// Filter (re-)initialisations.
+    pub inits: u32,
+    /// Telemetry frames the link did not take.
+    pub tm_dropped: u32,
+}
+
+/// What one tick did, for the board's timing and the simulator's metrics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TickSummary {
+    /// The filter was propagated on this tick.
+    pub propagated: bool,
+    /// Measurements offered to the filter.
+    pub offered: u8,
+    /// The filter was (re-)initialised on this tick.
+    pub initialised: bool,
+    /// The filter ran an update ([`FlightApp::last_report`] is this tick's).
+    pub updated: bool,
+}
+
+/// The sensors, as the application's ports.
+#[derive(Debug)]
+pub struct Hardware<I, S1, S2, T> {
+    /// The IMU.
+    pub imu: I,
+    /// Sun sensor in slot 0.
+    pub sun1: S1,
+    /// Sun sensor in slot 1.
+    pub sun2: S2,
+    /// The star tracker.
+    pub star: T,
+}
+
+/// The flight application with `H` gyro samples of filter history (enough to cover
+/// the star tracker's latency plus a tick).
+#[derive(Debug)]
+pub struct FlightApp<const H: usize = 32> {
+    cfg: AppConfig,
+    filter: Mekf<H>,
+    refs: ReferenceService,
+    mode: Mode,
+    hold_coarse: bool,
+    transitions: u16,
+    tick: u32,
+    time_offset_s: Option<f64>,
+    pending_sun: heapless::Vec<VectorMeasurement, 2>,
+    pending_star: Option<StarMeasurement>,
+    last_star_epoch_us: Option<u64>,
+    next_star_poll_us: u64,
+    last_new_star_us: u64,
+    star_polls_locked: u32,
+    last_star_fused_us: Option<u64>,
+    last_gyro: [f32; 3],
+    imu_faults_in_row: u16,
+    counters: Counters,
+    gps: novatel::Decoder,
+    uplink: Deframer,
+    seq: u16,
+    last_tick_cycles: u32,
+    report: UpdateReport,
+    offered: heapless::Vec<Measurement, 4>,
+}
+
+impl<const H: usize> FlightApp<H> {
+    /// The application in `Boot`, with no time and no orbit.
+    pub fn new(cfg: AppConfig) -> Result<Self, ekf_core::ConfigError> {
+        Ok(FlightApp {
+            cfg,
+            filter: Mekf::with_history(cfg.filter)?,
+            refs: ReferenceService::new(cfg.refs),
+            mode: Mode::Boot,
+            hold_coarse: false,
+            transitions: 0,
+            tick: 0,
+            time_offset_s: None,
+            pending_sun: heapless::Vec::new(),
+            pending_star: None,
+            last_star_epoch_us: None,
+            next_star_poll_us: 0,
+            last_new_star_us: 0,
+            star_polls_locked: 0,
+            last_star_fused_us: None,
+            last_gyro: [0.0; 3],
+            imu_faults_in_row: 0,
+            counters: Counters::default(),
+            gps: novatel::Decoder::new(),
+            uplink: Deframer::new(),
+            seq: 0,
+            last_tick_cycles: 0,
+            report: UpdateReport::default(),
+            offered: heapless::Vec::new(),
+        })
+    }
+
+    /// The mode.
+    #[must_use]
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The filter (read only: for the board's diagnostics and the simulator's
+    /// consistency metrics, which need the whole covariance).
+    #[must_use]
+    pub fn filter(&self) -> &Mekf<H> {
+        &self.filter
+    }
+
+    /// The last update's per-measurement report.
+    #[must_use]
+    pub fn last_report(&self) -> &UpdateReport {
+        &self.report
+    }
+
+    /// The measurements offered to the filter on the last tick (fused, gated or used
+    /// to start it), with the reference vectors the application gave them.
+    #[must_use]
+    pub fn last_measurements(&self) -> &[Measurement] {
+        &self.offered
+    }
+
+    /// The reference service (where the spacecraft believes it is).
+    #[must_use]
+    pub fn refs(&self) -> &ReferenceService {
+        &self.refs
+    }
+
+    /// The counters.
+    #[must_use]
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// On-board GPS time at board time `t_us`, once time is known.
+    #[must_use]
+    pub fn gps_time(&self, t_us: u64) -> Option<f64> {
+        self.time_offset_s.map(|o| t_us as f64 * 1e-6 + o)
+    }
+
+    /// Start the filter again from attitude `q_eci_to_body` (scalar last) and gyro bias
+    /// `bias_rad_s` at board time `t_us`, with the configured P₀: a ground-supplied
+    /// initial attitude, or a simulator's dispersion of the start. Refused, with
+    /// nothing changed, for a non-finite or zero quaternion or an absurd bias.
+    pub fn init_attitude(
+        &mut self,
+        q_eci_to_body: [f32; 4],
+        bias_rad_s: [f32; 3],
+        t_us: u64,
+    ) -> Result<(), ekf_core::FilterError> {
+        self.filter.init(q_eci_to_body, bias_rad_s, t_us)
+    }
+
+    /// Cycles or instructions the board measured for the last tick (sent in the
+    /// health packet).
+    pub fn set_last_tick_cycles(&mut self, n: u32) {
+        self.last_tick_cycles = n;
+    }
+
+    /// The status packet's content.
+    #[must_use]
+    pub fn status(&self) -> Status {
+        let (source, epoch) = self.refs.orbit_source();
+        Status {
+            mode: self.mode,
+            mode_transitions: self.transitions,
+            time_known: self.time_offset_s.is_some(),
+            orbit_source: source,
+            orbit_epoch_gps_s: epoch,
+            counters: self.counters,
+        }
+    }
+
+    fn set_mode(&mut self, m: Mode) {
+        if m != self.mode {
+            self.mode = m;
+            self.transitions = self.transitions.wrapping_add(1);
+        }
+    }
+
+    fn refs_at(&mut self, t_us: u64) -> Option<Refs> {
+        let g = self.gps_time(t_us)?;
+        self.refs.at(g).ok()
+    }
+
+    /// One tick at board time `now_us` (the IMU data-ready time); telemetry goes to
+    /// `tm`. Never fails: faults are counted and reported in telemetry.
+    pub fn tick<I, S1, S2, T, W>(
+        &mut self,
+        now_us: u64,
+        hw: &mut Hardware<I, S1, S2, T>,
+        tm: &mut W,
+    ) -> TickSummary
+    where
+        I: Imu,
+        S1: SunSensor,
+        S2: SunSensor,
+        T: StarCamera,
+        W: Write,
+    {
+        self.tick = self.tick.wrapping_add(1);
+        let mut summary = TickSummary::default();
+        match self.mode {
+            // The first tick only reports `Boot`.
+            Mode::Boot => {
+                self.emit(now_us, tm);
+                self.set_mode(Mode::WaitImu);
+                return summary;
+            }
+            // Reported as `WaitImu`; the first sample is read on the next tick.
+            Mode::WaitImu => {
+                self.emit(now_us, tm);
+                match hw.imu.start() {
+                    Ok(()) => {
+                        self.imu_faults_in_row = 0;
+                        self.set_mode(Mode::Coarse);
+                    }
+                    Err(_) => self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1),
+                }
+                return summary;
+            }
+            Mode::Coarse | Mode::Fine => summary = self.estimate(now_us, hw),
+        }
+        self.emit(now_us, tm);
+        summary
+    }
+
+    /// Steps 1 to 3 of the tick.
+    fn estimate<I: Imu, S1: SunSensor, S2: SunSensor, T: StarCamera>(
+        &mut self,
+        now_us: u64,
+        hw: &mut Hardware<I, S1, S2, T>,
+    ) -> TickSummary {
+        let mut summary = TickSummary::default();
+        let reading = match hw.imu.read() {
+            Ok(r) => {
+                self.imu_faults_in_row = 0;
+                r
+            }
+            Err(_) => {
+                self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1);
+                self.imu_faults_in_row = self.imu_faults_in_row.saturating_add(1);
+                if self.imu_faults_in_row >= self.cfg.imu_fault_limit {
+                    self.filter.forget();
+                    self.set_mode(Mode::WaitImu);
+                }
+                return summary;
+            }
+        };
+        self.last_gyro = reading.gyro_rad_s;
+        self.offered.clear();
+        let running = self.filter.is_initialised() && !self.filter.reinit_requested();
+        if running {
+            // Refused gyro samples are counted in the filter's health.
+            summary.propagated = self.filter.propagate(reading.gyro_rad_s, now_us).is_ok();
+        }
+        self.poll(now_us, hw);
+        let mut mag = None;
+        if self.cfg.mag_every > 0 && self.tick.is_multiple_of(u32::from(self.cfg.mag_every)) {
+            match self.refs_at(now_us) {
+                Some(r) => {
+                    let b = [
+                        r.mag_eci_t[0] as f32,
+                        r.mag_eci_t[1] as f32,
+                        r.mag_eci_t[2] as f32,
+                    ];
+                    let bn = libm::sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+                    mag = Some(VectorMeasurement {
+                        slot: SLOT_MAG,
+                        dir_sensor: reading.mag_t,
+                        ref_eci: b,
+                        t_us: now_us,
+                        sigma_rad: (bn > 0.0).then(|| self.cfg.mag_noise_t / bn),
+                    });
+                }
+                None => self.count_no_refs(),
+            }
+        }
+        let star = if self.hold_coarse {
+            None
+        } else {
+            self.pending_star.take()
+        };
+        self.pending_star = None;
+        if running {
+            // At most two sun readings, the magnetometer and the star tracker: the
+            // set's capacity.
+            for v in self.pending_sun.iter().chain(mag.iter()) {
+                let _ = self.offered.push(Measurement::Vector(*v));
+            }
+            if let Some(s) = star {
+                let _ = self.offered.push(Measurement::Star(s));
+            }
+            summary.offered = self.offered.len() as u8;
+            summary.updated = !self.offered.is_empty()
+                && self
+                    .filter
+                    .update_into(&self.offered, &mut self.report)
+                    .is_ok();
+            if summary.updated {
+                let star_fused = self
+                    .report
+                    .statuses()
+                    .iter()
+                    .any(|s| s.sensor == SensorId::Star && s.is_fused());
+                if star_fused {
+                    self.last_star_fused_us = Some(now_us);
+                    if self.mode == Mode::Coarse {
+                        self.set_mode(Mode::Fine);
+                    }
+                }
+            }
+        } else {
+            let started = match (star, self.pending_sun.first().copied(), mag) {
+                (Some(s), _, _) => {
+                    let _ = self.offered.push(Measurement::Star(s));
+                    self.filter.init_from_star(&s, [0.0; 3]).is_ok()
+                }
+                (None, Some(sun), Some(m)) => {
+                    let _ = self.offered.push(Measurement::Vector(sun));
+                    let _ = self.offered.push(Measurement::Vector(m));
+                    self.filter.init_from_vectors(&[sun, m], [0.0; 3]).is_ok()
+                }
+                _ => false,
+            };
+            if started {
+                summary.initialised = true;
+                self.counters.inits = self.counters.inits.wrapping_add(1);
+                self.last_star_fused_us = None;
+                self.set_mode(Mode::Coarse);
+            }
+        }
+        self.pending_sun.clear();
+        if self.mode == Mode::Fine {
+            let lost_us = (f64::from(self.cfg.star_lost_s) * 1e6) as u64;
+            let lost = self.hold_coarse
+                || self
+                    .last_star_fused_us
+                    .is_none_or(|t| now_us.saturating_sub(t) > lost_us);
+            if lost {
+                self.set_mode(Mode::Coarse);
+            }
+        }
+        summary
+    }
+
+    fn count_no_refs(&mut self) {
+        self.counters.ref_unavailable = self.counters.ref_unavailable.wrapping_add(1);
+    }
+
+    /// Step 2: the scheduled sensor exchanges.
+    fn poll<I, S1: SunSensor, S2: SunSensor, T: StarCamera>(
+        &mut self,
+        now_us: u64,
+        hw: &mut Hardware<I, S1, S2, T>,
+    ) {
+        let tick = self.tick;
+        let every = |n: u16| n > 0 && tick.is_multiple_of(u32::from(n));
+        if every(self.cfg.sun_every) && self.cfg.sun_fitted.iter().any(|f| *f) {
+            let refs = self.refs_at(now_us);
+            if refs.is_none() {
+                self.count_no_refs();
+            }
+            for i in 0..2 {
+                if !self.cfg.sun_fitted[i] {
+                    continue;
+                }
+                let reading = if i == 0 {
+                    hw.sun1.measure()
+                } else {
+                    hw.sun2.measure()
+                };
+                match (reading, refs) {
+                    (Err(_), _) => {
+                        self.counters.sun_faults = self.counters.sun_faults.wrapping_add(1)
+                    }
+                    (Ok(r), Some(refs)) if r.is_valid() && !refs.eclipse => {
+                        let s = refs.sun_eci;
+                        let _ = self.pending_sun.push(VectorMeasurement {
+                            slot: SLOT_SUN[i],
+                            dir_sensor: r.sun_s,
+                            ref_eci: [s[0] as f32, s[1] as f32, s[2] as f32],
+                            t_us: now_us,
+                            sigma_rad: None,
+                        });
+                    }
+                    (Ok(_), Some(_)) => {
+                        self.counters.sun_invalid = self.counters.sun_invalid.wrapping_add(1);
+                    }
+                    (Ok(_), None) => {}
+                }
+            }
+        }
+        if self.cfg.star_every > 0 && now_us >= self.next_star_poll_us {
+            let tick_us = 1_000_000 / u64::from(self.cfg.tick_hz.max(1));
+            let period_us = tick_us * u64::from(self.cfg.star_every);
+            let mut new = false;
+            match hw.star.read() {
+                Err(_) => self.counters.star_faults = self.counters.star_faults.wrapping_add(1),
+                Ok(res) => match res.attitude {
+                    None => self.counters.star_invalid = self.counters.star_invalid.wrapping_add(1),
+                    Some(a) => {
+                        let t_s = res.epoch_s - self.cfg.star_clock_offset_s;
+                        // A solution already taken (no new image yet) is not fused twice.
+                        if let Some(t_us) = ekf_core::time::us_from_secs(t_s)
+                            && self.last_star_epoch_us != Some(t_us)
+                        {
+                            new = true;
+                            self.last_star_epoch_us = Some(t_us);
+                            self.pending_star = Some(StarMeasurement {
+                                q_eci_to_tracker: a.q_eci_to_tracker,
+                                t_us,
+                            });
+                        }
+                    }
+                },
+            }
+            self.next_star_poll_us = if new {
+                self.last_new_star_us = now_us;
+                self.star_polls_locked = self.star_polls_locked.wrapping_add(1);
+                // One period on, where the next solution should be ready; every eighth
+                // time a tick earlier, to follow a tracker whose phase moves earlier.
+                let early = if self.star_polls_locked.is_multiple_of(8) {
+                    tick_us
+                } else {
+                    0
+                };
+                now_us + period_us.saturating_sub(early)
+            } else if now_us.saturating_sub(self.last_new_star_us) <= 2 * period_us {
+                now_us + tick_us
+            } else {
+                // No solution for two periods (tracker lost or off): poll four times a
+                // period until it comes back.
+                now_us + period_us / 4
+            };
+        }
+    }
+
+    fn write_frame<W: Write>(&mut self, tm: &mut W, frame: Option<usize>, buf: &[u8]) {
+        self.seq = self.seq.wrapping_add(1) & 0x3FFF;
+        let ok = frame.is_some_and(|n| tm.write_all(&buf[..n]).is_ok());
+        if !ok {
+            self.counters.tm_dropped = self.counters.tm_dropped.wrapping_add(1);
+        }
+    }
+
+    /// Step 4: telemetry.
+    fn emit<W: Write>(&mut self, now_us: u64, tm: &mut W) {
+        let mut buf = [0u8; MAX_FRAME];
+        let at = self.attitude_tm(now_us);
+        let n = link::frame_attitude(&at, self.seq, &mut buf);
+        self.write_frame(tm, n, &buf);
+        let hk = self.cfg.housekeeping_every;
+        if hk > 0 && self.tick.is_multiple_of(u32::from(hk)) {
+            let h: Health = *self.filter.health();
+            let p = link::sensors_payload(&h);
+            let n = link::frame_packet(
+                spacepackets::PacketType::Tm,
+                link::APID_SENSORS,
+                self.seq,
+                &p,
+                &mut buf,
+            );
+            self.write_frame(tm, n, &buf);
+            let p = link::health_payload(&h, self.transitions, self.last_tick_cycles);
+            let n = link::frame_packet(
+                spacepackets::PacketType::Tm,
+                link::APID_HEALTH,
+                self.seq,
+                &p,
+                &mut buf,
+            );
+            self.write_frame(tm, n, &buf);
+            let p = self.status().payload();
+            let n = link::frame_packet(
+                spacepackets::PacketType::Tm,
+                APID_APP,
+                self.seq,
+                &p,
+                &mut buf,
+            );
+            self.write_frame(tm, n, &buf);
+        }
+    }
+
+    /// The attitude packet's content at board time `now_us`.
+    #[must_use]
+    pub fn attitude_tm(&self, now_us: u64) -> AttitudeTm {
+        let init = self.filter.is_initialised();
+        let flags = u8::from(init) | (u8::from(self.filter.reinit_requested()) << 1);
+        match self.filter.estimate() {
+            Some(e) => AttitudeTm {
+                t_us: now_us,
+                q: e.q_eci_to_body,
+                rate_rad_s: core::array::from_fn(|i| self.last_gyro[i] - e.gyro_bias_rad_s[i]),
+                bias_rad_s: e.gyro_bias_rad_s,
+                sigma: e.sigma,
+                mode: self.mode,
+                flags,
+            },
+            None => AttitudeTm {
+                t_us: now_us,
+                q: [0.0, 0.0, 0.0, 1.0],
+                rate_rad_s: self.last_gyro,
+                bias_rad_s: [0.0; 3],
+                sigma: [0.0; 6],
+                mode: self.mode,
+                flags,
+            },
+        }
+    }
+
+    /// Bytes from the GPS receiver's UART (received at board time `now_us`): each
+    /// valid BESTXYZ log sets on-board time and the orbit state.
+    pub fn gps_rx(&mut self, now_us: u64, bytes: &[u8]) {
+        for &b in bytes {
+            match self.gps.push(b) {
+                None | Some(Ok(Log::Other(_))) => {}
+                Some(Err(_)) => self.counters.gps_errors = self.counters.gps_errors.wrapping_add(1),
+                Some(Ok(Log::BestXyz(log))) => {
+                    if self.refs.bestxyz(&log).is_ok() {
+                        self.time_offset_s = Some(log.header.gps_time_s() - now_us as f64 * 1e-6);
+                        self.counters.gps_fixes = self.counters.gps_fixes.wrapping_add(1);
+                    } else {
+                        self.counters.gps_errors = self.counters.gps_errors.wrapping_add(1);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Bytes from the command link (received at board time `now_us`): each complete
+    /// frame is checked, applied if valid, and answered with a verdict packet on `tm`.
+    pub fn uplink_rx<W: Write>(&mut self, now_us: u64, bytes: &[u8], tm: &mut W) {
+        for &b in bytes {
+            let mut r = match self.uplink.push(b) {
+                None => continue,
+                Some(Ok(packet)) => link::parse_command(packet),
+                Some(Err(e)) => Received {
+                    apid: 0,
+                    seq: 0,
+                    command: Err(e),
+                },
+            };
+            if let Ok(cmd) = r.command {
+                r.command = self.apply(now_us, cmd).map(|()| cmd);
+            }
+            if r.command.is_ok() {
+                self.counters.commands_accepted = self.counters.commands_accepted.wrapping_add(1);
+            } else {
+                self.counters.commands_rejected = self.counters.commands_rejected.wrapping_add(1);
+            }
+            let mut buf = [0u8; MAX_FRAME];
+            let n = link::frame_verdict(&r, self.seq, &mut buf);
+            self.write_frame(tm, n, &buf);
+        }
+    }
+
+    /// Carry out a validated command; `Err` (and nothing changed) when the state it
+    /// names cannot be taken.
+    fn apply(&mut self, now_us: u64, cmd: Command) -> Result<(), Reject> {
+        match cmd {
+            Command::SetTime { gps_s, leap_s } => {
+                self.time_offset_s = Some(gps_s - now_us as f64 * 1e-6);
+                self.refs.set_leap_s(f64::from(leap_s));
+            }
+            Command::StateVector {
+                epoch_gps_s,
+                r_m,
+                v_m_s,
+            } => self
+                .refs
+                .uplink(&r_m, &v_m_s, epoch_gps_s)
+                .map_err(|_| Reject::OutOfRange)?,
+            Command::ResetFilter => {
+                self.filter.forget();
+                self.pending_star = None;
+                self.pending_sun.clear();
+                if self.mode == Mode::Fine {
+                    self.set_mode(Mode::Coarse);
+                }
+            }
+            Command::SetMode(m) => match m {
+                Mode::Boot | Mode::WaitImu => {
+                    self.filter.forget();
+                    self.hold_coarse = false;
+                    self.set_mode(Mode::WaitImu);
+                }
+                Mode::Coarse => {
+                    self.hold_coarse = true;
+                    if self.mode == Mode::Fine {
+                        self.set_mode(Mode::Coarse);
+                    }
+                }
+                Mode::Fine => self.hold_coarse = false,
+            },
+            Command::GateProbability(p) => self
+                .filter
+                .set_gate_probability(p)
+                .map_err(|_| Reject::OutOfRange)?,
+        }
+        Ok(())
+    }
+}

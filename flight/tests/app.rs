@@ -1,0 +1,403 @@
+//! The flight application against test doubles of its ports: modes, the star
+//! tracker's poll schedule, commands (applied, or refused with nothing changed), and
+//! the telemetry stream as the ground decodes it.
+
+use std::cell::Cell;
+use std::rc::Rc;
+
+use ekf_core::{Arw, DatasheetFigures, FilterConfig, Rrw, VectorNoise, VectorSensorFigures};
+use flight::app::{AppConfig, FlightApp, Hardware};
+use flight::link::{
+    self, Command, Deframer, MAX_FRAME, Mode, Status, Telemetry, frame_command, parse_telemetry,
+};
+use flight::ports::{Absent, Fault, Imu, ImuReading, StarCamera};
+use flight::refs::field::{Dipole, FieldModel};
+use flight::refs::service::{OrbitSource, ServiceConfig};
+use sensor_drivers::star_tracker::{Attitude, StarResult};
+
+const IDENTITY: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+/// The spacecraft's true attitude (ECI → body = ECI → tracker here), scalar last.
+const Q_TRUE: [f32; 4] = [0.1, -0.2, 0.3, 0.927_361_85];
+
+fn config() -> AppConfig {
+    let d = DatasheetFigures {
+        gyro_arw: Arw::DegPerSqrtSecond(0.05),
+        gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(1e-4),
+        gyro_initial_bias_deg_s: 0.1,
+        gyro_range_deg_s: 150.0,
+        star_arcsec_3sigma: [70.0; 3],
+        star_dcm_body_to_tracker: IDENTITY,
+        vector_sensors: [
+            Some(VectorSensorFigures {
+                dcm_body_to_sensor: IDENTITY,
+                noise: VectorNoise::DegRms(1.0),
+            }),
+            None,
+            None,
+            None,
+        ],
+        initial_attitude_deg: 5.0,
+    };
+    AppConfig {
+        filter: FilterConfig::from_datasheet(&d),
+        refs: ServiceConfig {
+            field: FieldModel::Dipole(Dipole::new(3.0e-5, 10.0, -72.0)),
+            leap_s: 18.0,
+        },
+        tick_hz: 20,
+        sun_every: 0,
+        sun_fitted: [false; 2],
+        star_every: 20,
+        mag_every: 0,
+        mag_noise_t: 1e-7,
+        star_lost_s: 5.0,
+        housekeeping_every: 20,
+        imu_fault_limit: 5,
+        star_clock_offset_s: 0.0,
+    }
+}
+
+/// An IMU that refuses its start-up `start_failures` times, then reads still.
+struct FakeImu {
+    start_failures: u32,
+    read_fails: Rc<Cell<bool>>,
+}
+
+impl Imu for FakeImu {
+    fn start(&mut self) -> Result<(), Fault> {
+        if self.start_failures > 0 {
+            self.start_failures -= 1;
+            return Err(Fault::SelfTest(0x0400));
+        }
+        Ok(())
+    }
+    fn read(&mut self) -> Result<ImuReading, Fault> {
+        if self.read_fails.get() {
+            return Err(Fault::Bus);
+        }
+        Ok(ImuReading {
+            gyro_rad_s: [0.0; 3],
+            mag_t: [2e-5, 0.0, 1e-5],
+        })
+    }
+}
+
+/// A tracker that takes an image at every whole second of board time and delivers it
+/// 0.1 s later; off (no solution) while `off` is set. Counts the polls.
+struct FakeStar {
+    now_s: Rc<Cell<f64>>,
+    off: Rc<Cell<bool>>,
+    polls: Rc<Cell<u32>>,
+}
+
+impl StarCamera for FakeStar {
+    fn read(&mut self) -> Result<StarResult, Fault> {
+        self.polls.set(self.polls.get() + 1);
+        let epoch = (self.now_s.get() - 0.1).floor();
+        let q = Q_TRUE;
+        let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
+        let q = q.map(|c| c / n);
+        Ok(StarResult {
+            sequence: epoch as u32,
+            return_code: 0x5C,
+            epoch_s: epoch,
+            attitude: (!self.off.get() && epoch >= 0.0).then_some(Attitude {
+                q_eci_to_body: q,
+                q_eci_to_tracker: q,
+                rate_rad_s: [0.0; 3],
+            }),
+        })
+    }
+}
+
+struct Rig {
+    app: FlightApp<32>,
+    hw: Hardware<FakeImu, Absent, Absent, FakeStar>,
+    now_s: Rc<Cell<f64>>,
+    star_off: Rc<Cell<bool>>,
+    imu_fails: Rc<Cell<bool>>,
+    polls: Rc<Cell<u32>>,
+    k: u64,
+    ground: Vec<Telemetry>,
+    deframer: Deframer,
+    seq: u16,
+}
+
+impl Rig {
+    fn new(start_failures: u32) -> Rig {
+        let now_s = Rc::new(Cell::new(0.0));
+        let star_off = Rc::new(Cell::new(false));
+        let imu_fails = Rc::new(Cell::new(false));
+        let polls = Rc::new(Cell::new(0));
+        Rig {
+            app: FlightApp::new(config()).unwrap(),
+            hw: Hardware {
+                imu: FakeImu {
+                    start_failures,
+                    read_fails: imu_fails.clone(),
+                },
+                sun1: Absent,
+                sun2: Absent,
+                star: FakeStar {
+                    now_s: now_s.clone(),
+                    off: star_off.clone(),
+                    polls: polls.clone(),
+                },
+            },
+            now_s,
+            star_off,
+            imu_fails,
+            polls,
+            k: 0,
+            ground: Vec::new(),
+            deframer: Deframer::new(),
+            seq: 0,
+        }
+    }
+
+    fn now_us(&self) -> u64 {
+        self.k * 50_000
+    }
+
+    fn take(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            if let Some(r) = self.deframer.push(b) {
+                let (_, tm) = parse_telemetry(r.expect("framing")).expect("packet");
+                self.ground.push(tm);
+            }
+        }
+    }
+
+    /// Run `n` ticks of 50 ms.
+    fn ticks(&mut self, n: u64) {
+        for _ in 0..n {
+            self.now_s.set(self.k as f64 * 0.05);
+            let mut tm = Vec::new();
+            let now = self.now_us();
+            self.app.tick(now, &mut self.hw, &mut tm);
+            self.take(&tm);
+            self.k += 1;
+        }
+    }
+
+    fn send(&mut self, frame: &[u8]) -> Option<u8> {
+        let mut tm = Vec::new();
+        let now = self.now_us();
+        self.app.uplink_rx(now, frame, &mut tm);
+        let before = self.ground.len();
+        self.take(&tm);
+        self.ground[before..].iter().find_map(|t| match t {
+            Telemetry::Verdict { code, .. } => Some(*code),
+            _ => None,
+        })
+    }
+
+    fn command(&mut self, cmd: &Command) -> Option<u8> {
+        let mut f = [0u8; MAX_FRAME];
+        self.seq += 1;
+        let n = frame_command(cmd, self.seq, &mut f).unwrap();
+        self.send(&f[..n])
+    }
+
+    fn last_status(&self) -> Status {
+        self.ground
+            .iter()
+            .rev()
+            .find_map(|t| match t {
+                Telemetry::Status(s) => Some(*s),
+                _ => None,
+            })
+            .expect("a status packet")
+    }
+
+    fn modes(&self) -> Vec<Mode> {
+        let mut out: Vec<Mode> = Vec::new();
+        for t in &self.ground {
+            if let Telemetry::Attitude(a) = t
+                && out.last() != Some(&a.mode)
+            {
+                out.push(a.mode);
+            }
+        }
+        out
+    }
+}
+
+#[test]
+fn modes_follow_the_imu_and_the_star_tracker() {
+    let mut r = Rig::new(3);
+    r.ticks(4);
+    // Boot, then three failed IMU start-ups.
+    assert_eq!(r.app.mode(), Mode::WaitImu);
+    r.ticks(60);
+    assert_eq!(r.app.mode(), Mode::Fine);
+    assert_eq!(r.app.counters().imu_faults, 3);
+    // Tracker off for 20 s: coarse after 5 s without a fused solution, fine again
+    // with the first solution after.
+    r.star_off.set(true);
+    r.ticks(20 * 20);
+    assert_eq!(r.app.mode(), Mode::Coarse);
+    r.star_off.set(false);
+    r.ticks(3 * 20);
+    assert_eq!(r.app.mode(), Mode::Fine);
+    assert_eq!(
+        r.modes(),
+        [
+            Mode::Boot,
+            Mode::WaitImu,
+            Mode::Coarse,
+            Mode::Fine,
+            Mode::Coarse,
+            Mode::Fine
+        ]
+    );
+    r.ticks(20);
+    assert_eq!(r.last_status().mode_transitions, 5);
+    // The estimate is the tracker's attitude.
+    let q = r.app.filter().estimate().unwrap().q_eci_to_body;
+    let dot: f32 = q.iter().zip(Q_TRUE).map(|(a, b)| a * b).sum::<f32>() / 0.999_999_9;
+    assert!(dot.abs() > 0.999_99, "{q:?}");
+}
+
+#[test]
+fn imu_faults_send_the_application_back_to_wait_for_it() {
+    let mut r = Rig::new(0);
+    r.ticks(60);
+    assert_eq!(r.app.mode(), Mode::Fine);
+    r.imu_fails.set(true);
+    r.ticks(4);
+    assert_eq!(r.app.mode(), Mode::Fine, "four faults are below the limit");
+    r.ticks(1);
+    assert_eq!(r.app.mode(), Mode::WaitImu);
+    assert!(!r.app.filter().is_initialised());
+    r.imu_fails.set(false);
+    r.ticks(40);
+    assert_eq!(r.app.mode(), Mode::Fine);
+    assert_eq!(r.app.counters().inits, 2);
+}
+
+#[test]
+fn the_star_tracker_is_polled_about_once_a_solution() {
+    let mut r = Rig::new(0);
+    r.ticks(20 * 120);
+    let polls = r.polls.get();
+    let fused = r.app.filter().health().star.fused;
+    // 120 solutions; the application locks onto the tracker's phase within a few.
+    assert!((117..=121).contains(&fused), "{fused} fused");
+    assert!(polls <= 120 + 120 / 8 + 25, "{polls} polls");
+}
+
+#[test]
+fn commands_are_applied_or_refused_with_nothing_changed() {
+    let mut r = Rig::new(0);
+    r.ticks(60);
+    // Set time, then a state vector.
+    assert_eq!(
+        r.command(&Command::SetTime {
+            gps_s: 1.4e9,
+            leap_s: 18
+        }),
+        Some(0)
+    );
+    assert_eq!(
+        r.command(&Command::StateVector {
+            epoch_gps_s: 1.4e9 + 3.0,
+            r_m: [7.0e6, 0.0, 0.0],
+            v_m_s: [0.0, 7.5e3, 0.0],
+        }),
+        Some(0)
+    );
+    r.ticks(20);
+    let s = r.last_status();
+    assert!(s.time_known);
+    assert_eq!(s.orbit_source, OrbitSource::Uplink);
+    assert_eq!(s.orbit_epoch_gps_s, 1.4e9 + 3.0);
+    // Refused: a state vector inside the Earth, a corrupted frame, gate 0.
+    let gates = r.app.filter().gates();
+    let before = (r.app.status(), r.app.filter().estimate());
+    assert_eq!(
+        r.command(&Command::StateVector {
+            epoch_gps_s: 1.4e9 + 4.0,
+            r_m: [6.0e6, 0.0, 0.0],
+            v_m_s: [0.0, 7.5e3, 0.0],
+        }),
+        Some(7)
+    );
+    let mut f = [0u8; MAX_FRAME];
+    let n = frame_command(&Command::GateProbability(0.9), 77, &mut f).unwrap();
+    f[n - 3] ^= 0x01;
+    assert_eq!(r.send(&f[..n]), Some(2), "CRC");
+    assert_eq!(r.command(&Command::GateProbability(0.0)), Some(7));
+    let after = (r.app.status(), r.app.filter().estimate());
+    assert_eq!(before.0.orbit_source, after.0.orbit_source);
+    assert_eq!(before.0.orbit_epoch_gps_s, after.0.orbit_epoch_gps_s);
+    assert_eq!(before.1, after.1, "the filter is untouched");
+    assert_eq!(r.app.filter().gates(), gates);
+    assert_eq!(r.app.counters().commands_rejected, 3);
+    // Gate probability, set-mode and reset.
+    assert_eq!(r.command(&Command::GateProbability(0.99)), Some(0));
+    assert!(r.app.filter().gates().0 < gates.0);
+    assert_eq!(r.command(&Command::SetMode(Mode::Coarse)), Some(0));
+    r.ticks(40);
+    assert_eq!(r.app.mode(), Mode::Coarse, "held out of fine");
+    assert_eq!(r.command(&Command::SetMode(Mode::Fine)), Some(0));
+    r.ticks(40);
+    assert_eq!(r.app.mode(), Mode::Fine);
+    assert_eq!(r.command(&Command::ResetFilter), Some(0));
+    assert!(!r.app.filter().is_initialised());
+    r.ticks(40);
+    assert_eq!(r.app.counters().inits, 2);
+    assert_eq!(r.app.mode(), Mode::Fine);
+}
+
+#[test]
+fn the_downlink_carries_every_packet_kind_each_second() {
+    let mut r = Rig::new(0);
+    r.ticks(20 * 5);
+    let count = |f: fn(&Telemetry) -> bool| r.ground.iter().filter(|t| f(t)).count();
+    assert_eq!(count(|t| matches!(t, Telemetry::Attitude(_))), 100);
+    assert_eq!(count(|t| matches!(t, Telemetry::Status(_))), 5);
+    assert_eq!(count(|t| matches!(t, Telemetry::Health(_))), 5);
+    assert_eq!(count(|t| matches!(t, Telemetry::Sensors(_))), 5);
+    let Some(Telemetry::Sensors(s)) = r
+        .ground
+        .iter()
+        .rev()
+        .find(|t| matches!(t, Telemetry::Sensors(_)))
+    else {
+        unreachable!()
+    };
+    assert_eq!(s[0].fused, r.app.filter().health().star.fused);
+    let Some(Telemetry::Health(h)) = r
+        .ground
+        .iter()
+        .rev()
+        .find(|t| matches!(t, Telemetry::Health(_)))
+    else {
+        unreachable!()
+    };
+    assert_eq!(h.mode_transitions, r.app.status().mode_transitions);
+    // The status packet round-trips its own encoding.
+    let st = r.app.status();
+    let p = st.payload();
+    let mut buf = [0u8; MAX_FRAME];
+    let n = link::frame_packet(
+        spacepackets::PacketType::Tm,
+        link::APID_APP,
+        9,
+        &p,
+        &mut buf,
+    )
+    .unwrap();
+    let mut d = Deframer::new();
+    let mut packet = Vec::new();
+    for &b in &buf[..n] {
+        if let Some(p) = d.push(b) {
+            packet = p.unwrap().to_vec();
+        }
+    }
+    assert_eq!(
+        parse_telemetry(&packet).unwrap(),
+        (9, Telemetry::Status(st))
+    );
+}

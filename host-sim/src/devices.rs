@@ -1,0 +1,271 @@
+//! The sensor models: each instrument's own errors (drawn once per run from the
+//! scenario's figures) applied to the truth, delivered to the wire-level devices the
+//! drivers talk to. One random stream per source, so changing one sensor's model does
+//! not move another's noise.
+
+use std::cell::RefCell;
+use std::collections::VecDeque;
+use std::rc::Rc;
+
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+
+use crate::math::{M3, Q, V3, dcm, dcm_to_q, qexp, qmul, slerp};
+use crate::onboard::{star_mount, sun_mount};
+use crate::scenario::Scenario;
+use crate::sensors::{SpatialError, randn3, scale_misalignment, uniform3};
+use crate::wire::adis::{AdisDevice, AdisFeed, AdisInputs};
+use crate::wire::gps::bestxyz_frame;
+use crate::wire::ss411::{Ss411Device, SunErrors, SunScene};
+use crate::wire::star::{StarDevice, StarSolution};
+use crate::world::World;
+
+/// The random stream of source `tag` for master seed `seed`.
+pub fn rng_for(seed: u64, tag: u64) -> StdRng {
+    StdRng::seed_from_u64(
+        seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ tag.wrapping_mul(0xD1B5_4A32_D192_ED03),
+    )
+}
+
+fn inside(t: f64, intervals: &[[f64; 2]]) -> bool {
+    intervals.iter().any(|[a, b]| t >= *a && t < *b)
+}
+
+/// The devices' shared inputs, and what the spacecraft would need them for.
+#[derive(Debug)]
+pub struct Instruments {
+    feed: Rc<RefCell<AdisFeed>>,
+    scenes: [Rc<RefCell<SunScene>>; 2],
+    solution: Rc<RefCell<Option<StarSolution>>>,
+    /// Gyro bias now, rad/s.
+    pub gyro_bias: V3,
+    /// Gyro scale factor and misalignment.
+    pub gyro_sf: M3,
+    /// Magnetometer scale factor and misalignment.
+    pub mag_sf: M3,
+    /// Magnetometer bias, T.
+    pub mag_bias: V3,
+    /// Body → sun-sensor mountings.
+    pub sun_mounts: [M3; 2],
+    /// Body → star-tracker mounting.
+    pub star_mount: M3,
+    rrw: f64,
+    gyro_sd: f64,
+    mag_noise_t: f64,
+    star_sigma: V3,
+    q_mount: Q,
+    star_period: f64,
+    latency: f64,
+    next_image: f64,
+    history: VecDeque<(f64, Q)>,
+    history_len: usize,
+    rng_gyro: StdRng,
+    rng_mag: StdRng,
+    rng_star: StdRng,
+    rng_gps: StdRng,
+    gps_next_s: f64,
+    sc: Scenario,
+    /// The last gyro output (rad/s), for the measurement log.
+    pub last_gyro: V3,
+}
+
+/// The devices built for a run.
+#[derive(Debug)]
+pub struct DeviceSet {
+    /// The ADIS16405.
+    pub imu: AdisDevice,
+    /// The two SS-411s.
+    pub suns: [Ss411Device; 2],
+    /// The star tracker.
+    pub star: StarDevice,
+}
+
+impl Instruments {
+    /// Draw the instruments' errors for seed `seed` and build their devices.
+    pub fn new(sc: &Scenario, seed: u64, world: &World) -> (Instruments, DeviceSet) {
+        let mut rng_draw = rng_for(seed, 5);
+        let deg = std::f64::consts::PI / 180.0;
+        let gyro_bias = uniform3(&mut rng_draw, sc.gyro.initial_bias_deg_s * deg);
+        let gyro_sf = scale_misalignment(&mut rng_draw, sc.gyro.scale_factor, sc.gyro.misalignment);
+        let mag_sf = scale_misalignment(
+            &mut rng_draw,
+            sc.magnetometer.scale_factor,
+            sc.magnetometer.misalignment,
+        );
+        let mag_bias = uniform3(&mut rng_draw, sc.magnetometer.bias_t);
+        let maps = [
+            SpatialError::draw(&mut rng_draw, sc.sun_sensors.spatial_rms_deg * deg),
+            SpatialError::draw(&mut rng_draw, sc.sun_sensors.spatial_rms_deg * deg),
+        ];
+        let dt = sc.step_s;
+        let (arw, rrw) = (sc.gyro.arw_deg_sqrt_s * deg, sc.gyro.rrw_deg_s_sqrt_s * deg);
+        let feed = Rc::new(RefCell::new(AdisFeed::default()));
+        let scenes = [
+            Rc::new(RefCell::new(SunScene::default())),
+            Rc::new(RefCell::new(SunScene::default())),
+        ];
+        let solution = Rc::new(RefCell::new(None::<StarSolution>));
+        let [m1, m2] = maps;
+        let sun_dev = |i: usize, addr: u8, map: SpatialError| {
+            Ss411Device::new(addr, sc.sun_sensors.fov_deg, scenes[i].clone()).with_errors(
+                SunErrors {
+                    map,
+                    white_rad: sc.sun_sensors.white_deg * deg,
+                    rng: rng_for(seed, 3 + 100 * i as u64),
+                },
+            )
+        };
+        let devices = DeviceSet {
+            imu: AdisDevice::new(feed.clone()),
+            suns: [sun_dev(0, 0x39, m1), sun_dev(1, 0x3A, m2)],
+            star: StarDevice::new(0x0E, sc.star_tracker.scalar_first, solution.clone()),
+        };
+        let latency = sc.star_tracker.latency_s;
+        let mut inst = Instruments {
+            feed,
+            scenes,
+            solution,
+            gyro_bias,
+            gyro_sf,
+            mag_sf,
+            mag_bias,
+            sun_mounts: [sun_mount(sc, 0), sun_mount(sc, 1)],
+            star_mount: star_mount(sc),
+            rrw,
+            gyro_sd: (arw * arw / dt + rrw * rrw * dt / 12.0).sqrt(),
+            mag_noise_t: sc.magnetometer.noise_t,
+            star_sigma: V3::new(
+                sc.star_tracker.accuracy_arcsec_3sigma,
+                sc.star_tracker.accuracy_arcsec_3sigma,
+                sc.star_tracker.roll_arcsec_3sigma,
+            ) * (deg / 3.0 / 3600.0),
+            q_mount: dcm_to_q(&star_mount(sc)),
+            star_period: 1.0 / sc.star_tracker.rate_hz,
+            latency,
+            next_image: 0.0,
+            history: VecDeque::new(),
+            history_len: (latency / dt).ceil() as usize + 3,
+            rng_gyro: rng_for(seed, 1),
+            rng_mag: rng_for(seed, 2),
+            rng_star: rng_for(seed, 4),
+            rng_gps: rng_for(seed, 7),
+            gps_next_s: world.gps_s().ceil(),
+            sc: sc.clone(),
+            last_gyro: V3::zeros(),
+        };
+        inst.observe(world, false);
+        (inst, devices)
+    }
+
+    /// The effective gyro bias now: bias plus the scale/misalignment error times the
+    /// mean rate, rad/s.
+    pub fn effective_bias(&self, world: &World) -> V3 {
+        self.gyro_bias + (self.gyro_sf - M3::identity()) * world.w_mean
+    }
+
+    /// Present the world at its current time to every device: the IMU's next sample
+    /// (gyro over the last step when `stepped`), the sun sensors' view, and any star
+    /// solution whose delivery time has come.
+    pub fn observe(&mut self, world: &World, stepped: bool) {
+        let dt = self.sc.step_s;
+        let a = dcm(&world.att.q);
+        let mut gyro = V3::zeros();
+        if stepped {
+            let b_next = self.gyro_bias + randn3(&mut self.rng_gyro) * (self.rrw * dt.sqrt());
+            // Discrete gyro model (Crassidis & Junkins §7.2.1) with scale/misalignment.
+            gyro = self.gyro_sf * world.w_mean
+                + (self.gyro_bias + b_next) * 0.5
+                + randn3(&mut self.rng_gyro) * self.gyro_sd;
+            self.gyro_bias = b_next;
+        }
+        self.last_gyro = gyro;
+        let mag = self.mag_sf * (a * world.b_eci)
+            + self.mag_bias
+            + randn3(&mut self.rng_mag) * self.mag_noise_t;
+        {
+            let mut f = self.feed.borrow_mut();
+            f.inputs = AdisInputs {
+                gyro_rad_s: gyro.into(),
+                mag_t: mag.into(),
+                accel_m_s2: [0.0; 3],
+                temperature_c: 25.0,
+            };
+            f.fresh = true;
+        }
+        let s_body = a * world.sun_eci;
+        for i in 0..2 {
+            *self.scenes[i].borrow_mut() = SunScene {
+                sun_s: (self.sun_mounts[i] * s_body).into(),
+                eclipse: world.eclipse,
+                temperature_c: 20.0,
+            };
+        }
+        self.history.push_back((world.t, world.att.q));
+        while self.history.len() > self.history_len {
+            self.history.pop_front();
+        }
+        // The image taken at `next_image` is delivered `latency` later.
+        if self.sc.star_tracker.enabled && world.t + 1e-9 >= self.next_image + self.latency {
+            let q_img = truth_at(&self.history, self.next_image).unwrap_or(world.att.q);
+            // Noise in the tracker frame: A(q_meas) = A(δq(n)) C A(q_true).
+            let q_tr = qmul(&self.q_mount, &q_img);
+            let n = randn3(&mut self.rng_star).component_mul(&self.star_sigma);
+            let noisy = qmul(&qexp(&n), &q_tr);
+            let valid = !inside(self.next_image, &self.sc.star_tracker.outages);
+            *self.solution.borrow_mut() = Some(StarSolution {
+                q: noisy.into(),
+                rate_rad_s: world.att.w.into(),
+                epoch_s: self.next_image,
+                valid,
+            });
+            self.next_image += self.star_period;
+        }
+    }
+
+    /// The GPS receiver's output for this step: a BESTXYZB frame when a whole GPS
+    /// second has been reached (the receiver's solution time), none in an outage.
+    pub fn gps_bytes(&mut self, world: &World) -> Option<Vec<u8>> {
+        if !self.sc.gps.enabled || world.gps_s() + 1e-9 < self.gps_next_s {
+            return None;
+        }
+        let at = world.gps_s();
+        self.gps_next_s = at.floor() + 1.0;
+        if inside(world.t, &self.sc.gps.outages) {
+            return None;
+        }
+        let (r, v) = world.ecef_state();
+        let r = r + randn3(&mut self.rng_gps) * self.sc.gps.position_sigma_m;
+        let v = v + randn3(&mut self.rng_gps) * self.sc.gps.velocity_sigma_m_s;
+        Some(bestxyz_frame(
+            r.into(),
+            v.into(),
+            self.sc.gps.position_sigma_m as f32,
+            self.sc.gps.velocity_sigma_m_s as f32,
+            at,
+        ))
+    }
+
+    /// The ground's orbit determination at the current time: the true ECI state with
+    /// the scenario's uplink errors.
+    pub fn ground_state_vector(&mut self, world: &World) -> ([f64; 3], [f64; 3]) {
+        let r = world.orbit.r + randn3(&mut self.rng_gps) * self.sc.ground.state_vector_sigma_m;
+        let v = world.orbit.v + randn3(&mut self.rng_gps) * self.sc.ground.state_vector_sigma_m_s;
+        (r.into(), v.into())
+    }
+}
+
+/// The true attitude at `t` from the recent history (slerp between steps).
+fn truth_at(history: &VecDeque<(f64, Q)>, t: f64) -> Option<Q> {
+    let mut prev: Option<&(f64, Q)> = None;
+    for h in history {
+        if (h.0 - t).abs() < 1e-9 {
+            return Some(h.1);
+        }
+        if h.0 > t {
+            let p = prev?;
+            return Some(slerp(&p.1, &h.1, (t - p.0) / (h.0 - p.0)));
+        }
+        prev = Some(h);
+    }
+    None
+}

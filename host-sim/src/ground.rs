@@ -1,0 +1,79 @@
+//! The ground station: decodes the spacecraft's telemetry frames (SLIP, CCSDS, CRC)
+//! into what the run files and metrics use, and frames the commands it sends up. It
+//! knows only what came down the link.
+
+use flight::link::{
+    self, AttitudeTm, Command, Deframer, HealthTm, SensorCounts, Status, Telemetry,
+};
+
+/// What the ground has received.
+#[derive(Debug, Default, Clone)]
+pub struct Ground {
+    deframer: Deframer,
+    /// The newest attitude packet.
+    pub attitude: Option<AttitudeTm>,
+    /// The attitude packet before it (the estimate a new measurement is compared with).
+    pub previous_attitude: Option<AttitudeTm>,
+    /// The newest status packet.
+    pub status: Option<Status>,
+    /// The newest sensors packet: star tracker, then vector slots 0–3.
+    pub sensors: Option<[SensorCounts; 5]>,
+    /// The newest health packet.
+    pub health: Option<HealthTm>,
+    /// Verdicts: (command APID, command sequence count, code).
+    pub verdicts: Vec<(u16, u16, u8)>,
+    /// Frames decoded.
+    pub frames: u64,
+    /// Frames refused (framing, CRC, length, unknown APID).
+    pub errors: u64,
+    /// Attitude packets received.
+    pub attitude_packets: u64,
+    seq: u16,
+}
+
+impl Ground {
+    /// A ground station that has heard nothing.
+    pub fn new() -> Ground {
+        Ground::default()
+    }
+
+    /// Take bytes from the downlink.
+    pub fn receive(&mut self, bytes: &[u8]) {
+        let mut input = bytes;
+        while !input.is_empty() {
+            let decoded = match self.deframer.feed(&mut input) {
+                None => continue,
+                Some(Ok(packet)) => link::parse_telemetry(packet),
+                Some(Err(e)) => Err(e),
+            };
+            match decoded {
+                Ok((_, tm)) => {
+                    self.frames += 1;
+                    match tm {
+                        Telemetry::Attitude(a) => {
+                            self.previous_attitude = self.attitude.replace(a);
+                            self.attitude_packets += 1;
+                        }
+                        Telemetry::Status(s) => self.status = Some(s),
+                        Telemetry::Sensors(s) => self.sensors = Some(s),
+                        Telemetry::Health(h) => self.health = Some(h),
+                        Telemetry::Verdict { apid, seq, code } => {
+                            self.verdicts.push((apid, seq, code));
+                        }
+                    }
+                }
+                Err(_) => self.errors += 1,
+            }
+        }
+    }
+
+    /// A command, framed for the uplink, with the next sequence count.
+    pub fn command(&mut self, cmd: &Command) -> Vec<u8> {
+        let mut buf = [0u8; link::MAX_FRAME];
+        self.seq = self.seq.wrapping_add(1) & 0x3FFF;
+        match link::frame_command(cmd, self.seq, &mut buf) {
+            Some(n) => buf[..n].to_vec(),
+            None => Vec::new(),
+        }
+    }
+}

@@ -1,0 +1,199 @@
+//! The spacecraft side of the loop: the flight application's configuration for a
+//! scenario (what the team would upload: datasheet figures, mountings, the ground's
+//! calibration of this unit) and its hardware — the production drivers, as the
+//! application's ports, on the simulated devices.
+
+use ekf_core::{Arw, DatasheetFigures, FilterConfig, Rrw, VectorNoise, VectorSensorFigures};
+use flight::app::{AppConfig, FlightApp, Hardware};
+use flight::ports::{AdisImu, AdisSetup};
+use flight::refs::field::{Dipole as FlightDipole, FieldModel as FlightField};
+use flight::refs::service::ServiceConfig;
+use sensor_drivers::adis16405::{Calibration, GyroRange, Timing};
+use sensor_drivers::ss411::{Ss411, Ss411Config};
+use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConfig};
+
+use crate::field::FieldModel;
+use crate::math::{M3, V3, dcm_to_q, r1, r2, r3};
+use crate::record::{NoDelay, SimError};
+use crate::scenario::Scenario;
+use crate::wire::adis::AdisDevice;
+use crate::wire::nsp::NspUart;
+use crate::wire::ss411::Ss411Device;
+use crate::wire::star::StarDevice;
+
+/// The application the simulator flies: 64 gyro samples of filter history (0.64 s at
+/// 100 Hz, enough for a 0.2 s-late star tracker at any step the scenarios use).
+pub type SimApp = FlightApp<64>;
+/// The IMU port on the simulated ADIS16405.
+pub type SimImu = AdisImu<AdisDevice, NoDelay>;
+/// A sun-sensor port on a simulated SS-411.
+pub type SimSun = Ss411<NspUart<Ss411Device>, NoDelay>;
+/// The star-tracker port on the simulated tracker.
+pub type SimStar = StarTracker<NspUart<StarDevice>, NoDelay>;
+/// The spacecraft's sensors.
+pub type SimHardware = Hardware<SimImu, SimSun, SimSun, SimStar>;
+
+fn rows(m: &M3) -> [[f32; 3]; 3] {
+    core::array::from_fn(|i| core::array::from_fn(|j| m[(i, j)] as f32))
+}
+
+/// The star tracker's mounting, body → tracker.
+pub fn star_mount(sc: &Scenario) -> M3 {
+    let [yaw, pitch, roll] = sc.star_tracker.mount_euler_321_deg.map(f64::to_radians);
+    r1(roll) * r2(pitch) * r3(yaw)
+}
+
+/// A sun sensor's mounting, body → sensor.
+pub fn sun_mount(sc: &Scenario, i: usize) -> M3 {
+    r2(sc.sun_sensors.mount_rot_y_deg[i].to_radians())
+}
+
+/// The filter configuration the flight software carries for this scenario: the same
+/// datasheet figures the truth models use.
+pub fn filter_config(sc: &Scenario) -> FilterConfig {
+    let sun = |i: usize| VectorSensorFigures {
+        dcm_body_to_sensor: rows(&sun_mount(sc, i)),
+        noise: VectorNoise::DegRms(sc.sun_sensors.filter_sigma_deg as f32),
+    };
+    let d = DatasheetFigures {
+        gyro_arw: Arw::DegPerSqrtSecond(sc.gyro.arw_deg_sqrt_s as f32),
+        gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(sc.gyro.rrw_deg_s_sqrt_s as f32),
+        gyro_initial_bias_deg_s: sc.gyro.initial_bias_deg_s.max(0.01) as f32,
+        gyro_range_deg_s: sc.gyro.range_deg_s as f32,
+        star_arcsec_3sigma: [
+            sc.star_tracker.accuracy_arcsec_3sigma as f32,
+            sc.star_tracker.accuracy_arcsec_3sigma as f32,
+            sc.star_tracker.roll_arcsec_3sigma as f32,
+        ],
+        star_dcm_body_to_tracker: rows(&star_mount(sc)),
+        vector_sensors: [
+            Some(sun(0)),
+            Some(sun(1)),
+            Some(VectorSensorFigures {
+                dcm_body_to_sensor: rows(&M3::identity()),
+                noise: VectorNoise::FieldRms {
+                    noise: sc.magnetometer.noise_t as f32,
+                    magnitude: 30e-6,
+                },
+            }),
+            None,
+        ],
+        initial_attitude_deg: sc.filter.initial_attitude_deg as f32,
+    };
+    let mut cfg = FilterConfig::from_datasheet(&d);
+    cfg.gate_probability = sc.filter.gate_probability as f32;
+    cfg.max_latency_s = sc.filter.max_latency_s as f32;
+    cfg
+}
+
+/// Ticks between polls of a sensor at `hz` when the application ticks at `tick_hz`
+/// (0 when the sensor is not used).
+fn every(enabled: bool, tick_hz: f64, hz: f64) -> u16 {
+    if enabled {
+        (tick_hz / hz).round().clamp(1.0, f64::from(u16::MAX)) as u16
+    } else {
+        0
+    }
+}
+
+/// The application's configuration for this scenario.
+pub fn app_config(sc: &Scenario) -> AppConfig {
+    let tick_hz = (1.0 / sc.step_s).round();
+    let field = match sc.field.flight {
+        FieldModel::Dipole => FlightField::Dipole(FlightDipole::new(
+            sc.field.dipole_b0_t,
+            sc.field.dipole_tilt_deg,
+            sc.field.dipole_pole_lon_deg,
+        )),
+        FieldModel::Wmm => FlightField::Wmm,
+    };
+    AppConfig {
+        filter: filter_config(sc),
+        refs: ServiceConfig {
+            field,
+            leap_s: sc.gps.leap_s,
+        },
+        sun_every: every(sc.sun_sensors.enabled, tick_hz, sc.sun_sensors.rate_hz),
+        sun_fitted: [sc.sun_sensors.enabled; 2],
+        tick_hz: tick_hz as u16,
+        star_every: every(sc.star_tracker.enabled, tick_hz, sc.star_tracker.rate_hz),
+        mag_every: every(sc.magnetometer.enabled, tick_hz, sc.magnetometer.rate_hz),
+        mag_noise_t: sc.magnetometer.noise_t as f32,
+        star_lost_s: (10.0 / sc.star_tracker.rate_hz) as f32,
+        housekeeping_every: tick_hz as u16,
+        imu_fault_limit: 20,
+        star_clock_offset_s: 0.0,
+    }
+}
+
+fn gyro_range(deg_s: f64) -> GyroRange {
+    if deg_s <= 75.0 {
+        GyroRange::Dps75
+    } else if deg_s <= 150.0 {
+        GyroRange::Dps150
+    } else {
+        GyroRange::Dps300
+    }
+}
+
+/// The ADIS16405 set-up: 16-tap filter, the scenario's range, and the ground's
+/// magnetometer calibration of this unit — the drawn scale/misalignment `mag_sf` and
+/// bias `mag_bias`, known to all but `magnetometer.calibration_residual` of them.
+pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
+    let keep = 1.0 - sc.magnetometer.calibration_residual;
+    let sf_known = M3::identity() + (mag_sf - M3::identity()) * keep;
+    let b = mag_bias * keep;
+    AdisSetup {
+        filter_taps_log2: 4,
+        range: gyro_range(sc.gyro.range_deg_s),
+        gyro_cal: Calibration::default(),
+        mag_cal: Calibration {
+            matrix: rows(&sf_known.try_inverse().unwrap_or(M3::identity())),
+            bias: [b.x as f32, b.y as f32, b.z as f32],
+        },
+        self_test: true,
+    }
+}
+
+/// The drivers on the devices, as the application's hardware.
+pub fn hardware(
+    sc: &Scenario,
+    imu: AdisDevice,
+    suns: [Ss411Device; 2],
+    star: StarDevice,
+    setup: AdisSetup,
+) -> SimHardware {
+    let [s1, s2] = suns.map(|dev| {
+        let cfg = Ss411Config {
+            address: dev.address,
+            fov_half_angle_deg: sc.sun_sensors.fov_deg as f32,
+            ..Ss411Config::default()
+        };
+        Ss411::new(NspUart::new(dev), NoDelay, cfg)
+    });
+    let q_mount = dcm_to_q(&star_mount(sc));
+    let tracker = StarTracker::new(
+        NspUart::new(star),
+        NoDelay,
+        StarTrackerConfig {
+            order: if sc.star_tracker.scalar_first {
+                QuaternionOrder::ScalarFirst
+            } else {
+                QuaternionOrder::ScalarLast
+            },
+            body_to_tracker: [q_mount[0], q_mount[1], q_mount[2], q_mount[3]],
+            ..StarTrackerConfig::default()
+        },
+    );
+    Hardware {
+        imu: AdisImu::new(imu, NoDelay, Timing::default(), setup),
+        sun1: s1,
+        sun2: s2,
+        star: tracker,
+    }
+}
+
+/// The application for `sc`, in `Boot`.
+pub fn app(sc: &Scenario) -> Result<SimApp, SimError> {
+    SimApp::new(app_config(sc)).map_err(|e| SimError::Filter(format!("configuration: {e:?}")))
+}

@@ -1,0 +1,231 @@
+//! What a run produces: its error type, the rows of its run files, its summary.
+
+use serde::Serialize;
+
+use crate::math::{Q, V3};
+
+/// A delay that does nothing: the simulated devices answer at once.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoDelay;
+
+impl embedded_hal::delay::DelayNs for NoDelay {
+    fn delay_ns(&mut self, _ns: u32) {}
+}
+
+/// Why a run could not be made.
+#[derive(Debug)]
+pub enum SimError {
+    /// The scenario is inconsistent.
+    Scenario(String),
+    /// A driver refused the simulated device (a wire-format mismatch).
+    Driver(String),
+    /// The filter refused an input it should have taken.
+    Filter(String),
+    /// A field model failed.
+    Field(String),
+    /// Writing output files failed.
+    Io(std::io::Error),
+}
+
+impl std::fmt::Display for SimError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SimError::Scenario(s) => write!(f, "scenario: {s}"),
+            SimError::Driver(s) => write!(f, "driver: {s}"),
+            SimError::Filter(s) => write!(f, "filter: {s}"),
+            SimError::Field(s) => write!(f, "field model: {s}"),
+            SimError::Io(e) => write!(f, "output: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+impl From<std::io::Error> for SimError {
+    fn from(e: std::io::Error) -> Self {
+        SimError::Io(e)
+    }
+}
+
+/// Per-sensor counts.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct PerSensor<T> {
+    /// Star tracker.
+    pub star: T,
+    /// Sun sensor 1.
+    pub sun1: T,
+    /// Sun sensor 2.
+    pub sun2: T,
+    /// Magnetometer.
+    pub mag: T,
+}
+
+/// One sensor's mounting, as written to `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Mounting {
+    /// Body → sensor, row-major.
+    pub dcm_body_to_sensor: [[f64; 3]; 3],
+}
+
+/// The results of one run (`summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Start, UTC.
+    pub epoch_utc: String,
+    /// Truth field model.
+    pub field_model: String,
+    /// On-board field model for the filter's references.
+    pub flight_field_model: String,
+    /// Sun-sensor mountings.
+    pub mounting: std::collections::BTreeMap<String, Mounting>,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Metrics are over t ≥ this, s.
+    pub metrics_from_s: f64,
+    /// Per-axis RMS attitude error, deg.
+    pub rms_deg: [f64; 3],
+    /// The thesis's Table 15 figure for this scenario, deg.
+    pub thesis_rms_deg: Option<[f64; 3]>,
+    /// Largest attitude error (norm), deg.
+    pub max_error_deg: f64,
+    /// Per-axis RMS bias error, °/s.
+    pub bias_rms_deg_s: [f64; 3],
+    /// The filter's own RMS 1σ per axis, deg.
+    pub sigma_rms_deg: [f64; 3],
+    /// Fraction of steps with the error inside ±3σ, per axis.
+    pub in_3sigma: [f64; 3],
+    /// Mean NEES of the 6-state error (6 for a consistent filter).
+    pub nees_mean: f64,
+    /// Mean of `(δθᵢ/σᵢ)²` per attitude axis (1 for a consistent filter).
+    pub nees_axis_mean: [f64; 3],
+    /// Mean NIS per sensor over its used measurements.
+    pub nis_mean: PerSensor<f64>,
+    /// Measurements used per sensor.
+    pub used: PerSensor<u32>,
+    /// Measurements gated per sensor.
+    pub gated: PerSensor<u32>,
+    /// Time the filter initialised, s.
+    pub initialised_at_s: f64,
+    /// Mode changes the spacecraft reported.
+    pub mode_transitions: u16,
+    /// Telemetry frames decoded on the ground.
+    pub telemetry_frames: u64,
+    /// Telemetry frames the ground could not decode.
+    pub telemetry_errors: u64,
+    /// Wall time of the closed loop, s.
+    pub wall_s: f64,
+    /// Simulated seconds per wall second.
+    pub speed_factor: f64,
+}
+
+/// One row of `truth.csv`.
+#[derive(Debug, Clone, Copy)]
+pub struct TruthRow {
+    /// Time, s.
+    pub t: f64,
+    /// ECI → body.
+    pub q: Q,
+    /// Body rate, rad/s.
+    pub w: V3,
+    /// Effective gyro bias (bias plus scale/misalignment error × rate), rad/s.
+    pub bias: V3,
+    /// ECI position, m.
+    pub r: V3,
+}
+
+/// One row of `measurements.csv`.
+#[derive(Debug, Clone, Copy)]
+pub struct MeasRow {
+    /// Time tag, s.
+    pub t: f64,
+    /// `gyro`, `star`, `sun1`, `sun2`, `mag`.
+    pub sensor: &'static str,
+    /// Value (3 or 4 used).
+    pub m: [f64; 4],
+    /// Components of `m` used.
+    pub n: usize,
+    /// Reference vector, if any.
+    pub r: Option<[f64; 3]>,
+}
+
+/// One row of `estimate.csv`.
+#[derive(Debug, Clone, Copy)]
+pub struct EstRow {
+    /// Time, s.
+    pub t: f64,
+    /// ECI → body.
+    pub q: [f32; 4],
+    /// Gyro bias, rad/s.
+    pub bias: [f32; 3],
+    /// 1σ of the error state.
+    pub sigma: [f32; 6],
+}
+
+/// Everything a run logged.
+#[derive(Debug, Default, Clone)]
+pub struct Logs {
+    /// Truth.
+    pub truth: Vec<TruthRow>,
+    /// Measurements.
+    pub meas: Vec<MeasRow>,
+    /// Estimates.
+    pub est: Vec<EstRow>,
+    /// Every step after initialisation, for plots.
+    pub samples: Vec<Sample>,
+    /// Residual angle of each measurement against the estimate before its update:
+    /// (t, sensor, deg).
+    pub residuals: Vec<(f64, &'static str, f64)>,
+    /// Each mode the spacecraft reported, from the time it was first seen in the
+    /// attitude telemetry: (t, mode).
+    pub modes: Vec<(f64, flight::link::Mode)>,
+    /// Each status packet received: (t, status).
+    pub status: Vec<(f64, flight::link::Status)>,
+}
+
+/// Options of one run beyond the scenario.
+#[derive(Debug, Clone, Copy)]
+pub struct RunOptions {
+    /// Master seed of every random source.
+    pub seed: u64,
+    /// Keep per-step logs.
+    pub log: bool,
+    /// Sample a [`Series`] every this many steps (0: none).
+    pub series_every: usize,
+}
+
+/// One sample of a run's error history (for Monte Carlo statistics and plots).
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Time, s.
+    pub t: f64,
+    /// Attitude error per body axis, rad.
+    pub err: [f64; 3],
+    /// Filter 1σ per attitude axis, rad.
+    pub sigma: [f64; 3],
+    /// Attitude NEES `δθᵀ P_αα⁻¹ δθ` (3 dof).
+    pub nees_att: f64,
+    /// Bias error, rad/s.
+    pub bias_err: [f64; 3],
+    /// Filter 1σ per bias axis, rad/s.
+    pub bias_sigma: [f64; 3],
+    /// Trace of P.
+    pub trace_p: f64,
+}
+
+/// A run's samples every `series_every` steps after initialisation.
+pub type Series = Vec<Sample>;
+
+/// A run's result.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// The summary.
+    pub summary: Summary,
+    /// The logs, if asked for.
+    pub logs: Option<Logs>,
+    /// The sampled series, if asked for.
+    pub series: Series,
+}
