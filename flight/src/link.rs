@@ -860,13 +860,27 @@ impl Deframer {
     /// bytes one at a time, with a fast path for the plain bytes inside a frame.
     pub fn feed(&mut self, input: &mut &[u8]) -> Option<Result<&[u8], Reject>> {
         let mut done = None;
-        while let Some((&b, rest)) = input.split_first() {
-            *input = rest;
-            if b != FEND && b != FESC && !self.escape && !self.bad && self.len < MAX_PACKET {
-                self.buf[self.len] = b;
-                self.len += 1;
-                continue;
+        while !input.is_empty() {
+            if !self.escape && !self.bad {
+                // Copy the run of plain bytes up to the next delimiter or escape.
+                let rest = *input;
+                let run = rest
+                    .iter()
+                    .position(|&b| b == FEND || b == FESC)
+                    .unwrap_or(rest.len());
+                let take = run.min(MAX_PACKET - self.len);
+                self.buf[self.len..self.len + take].copy_from_slice(&rest[..take]);
+                self.len += take;
+                *input = &rest[take..];
+                if take < run {
+                    // Over-long: the frame is refused at its delimiter.
+                    self.bad = true;
+                }
             }
+            let Some((&b, rest)) = input.split_first() else {
+                break;
+            };
+            *input = rest;
             match self.push(b) {
                 None => {}
                 Some(Ok(p)) => {

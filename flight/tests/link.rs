@@ -269,3 +269,35 @@ proptest! {
         let _ = parse_command(&bytes);
     }
 }
+
+proptest! {
+    #[test]
+    fn feeding_a_slice_is_pushing_its_bytes(
+        bytes in proptest::collection::vec(
+            prop_oneof![
+                1 => Just(0xC0u8),
+                1 => Just(0xDBu8),
+                1 => Just(0xDCu8),
+                1 => Just(0xDDu8),
+                // Long plain runs, so over-long frames come up too.
+                80 => any::<u8>(),
+            ],
+            0..700,
+        )
+    ) {
+        let mut one = Deframer::new();
+        let by_byte: Vec<Result<Vec<u8>, Reject>> = bytes
+            .iter()
+            .filter_map(|&b| one.push(b).map(|r| r.map(<[u8]>::to_vec)))
+            .collect();
+        let mut many = Deframer::new();
+        let mut input: &[u8] = &bytes;
+        let mut by_slice = Vec::new();
+        while !input.is_empty() {
+            if let Some(r) = many.feed(&mut input) {
+                by_slice.push(r.map(<[u8]>::to_vec));
+            }
+        }
+        prop_assert_eq!(by_byte, by_slice);
+    }
+}

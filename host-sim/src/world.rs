@@ -42,6 +42,7 @@ pub struct World {
     dipole: Dipole,
     gps_s0: f64,
     sun_at: f64,
+    steps: u64,
 }
 
 impl World {
@@ -98,6 +99,7 @@ impl World {
                 sc.field.dipole_pole_lon_deg,
             ),
             sun_at: f64::NEG_INFINITY,
+            steps: 0,
         };
         w.evaluate()?;
         Ok(w)
@@ -141,7 +143,9 @@ impl World {
         self.att = next;
         self.w_mean = wm;
         self.orbit = orbit::step(&self.orbit, dt);
-        self.t += dt;
+        // Time as steps × step, not a running sum, so tags stay on the µs grid.
+        self.steps += 1;
+        self.t = self.steps as f64 * dt;
         self.evaluate()
     }
 
