@@ -1,11 +1,19 @@
-//! The flight application's hardware-independent parts.
+//! The flight application: everything that is flight logic and not a peripheral.
 //!
-//! So far: the spacecraft's own reference models ([`refs`]) — on-board time, the Sun
-//! and the Earth's shadow, Earth orientation, the geomagnetic field and an orbit
-//! propagator for GPS outages. They are the spacecraft's beliefs, written separately
-//! from `host-sim`'s truth models (different formulas where a cheaper one is good
-//! enough), so model error is real in the closed loop. All f64 (an f32 Julian date
-//! resolves only a quarter of a day), no heap, no panic on any input.
+//! - [`app`]: the 20 Hz tick driven by the IMU's data-ready sample, the modes, the
+//!   sensor scheduling, the filter's start and restart, the GPS and command links and
+//!   the telemetry.
+//! - [`ports`]: what the application needs of its sensors, implemented for the
+//!   `sensor-drivers` drivers over embedded-hal 1.0 SPI and embedded-io UARTs.
+//! - [`refs`]: the spacecraft's own reference models — on-board time, the Sun and the
+//!   Earth's shadow, Earth orientation, the geomagnetic field and an orbit propagator
+//!   for GPS outages — written separately from `host-sim`'s truth models (different
+//!   formulas where a cheaper one is good enough), so model error is real in the
+//!   closed loop. All f64 (an f32 Julian date resolves only a quarter of a day).
+//! - [`link`]: CCSDS telemetry and telecommands (the packet tables are in its docs and
+//!   the crate's README).
+//!
+//! No heap, no `unsafe`, no panic on any input.
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
