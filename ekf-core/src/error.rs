@@ -21,6 +21,11 @@ pub enum ConfigError {
         /// The sensor slot.
         slot: u8,
     },
+    /// The vector-sensor slot is not configured (or does not exist).
+    UnconfiguredSlot {
+        /// The sensor slot.
+        slot: u8,
+    },
     /// An initial 1σ is not positive and finite.
     InitialSigma,
     /// The gate probability is not in (0, 1], or the divergence count is zero.

@@ -218,6 +218,28 @@ impl<const H: usize> Mekf<H> {
         Ok(())
     }
 
+    /// Replace vector-sensor slot `slot`'s mounting (body → sensor, row-major) in flight
+    /// (a telecommand), keeping the estimate; refused, with nothing changed, unless
+    /// the slot is configured and `dcm` is a proper rotation.
+    pub fn set_vector_mounting(&mut self, slot: u8, dcm: [[f32; 3]; 3]) -> Result<(), ConfigError> {
+        let mut cfg = self.cfg;
+        let s = cfg
+            .vector_sensors
+            .get_mut(usize::from(slot))
+            .and_then(Option::as_mut)
+            .ok_or(ConfigError::UnconfiguredSlot { slot })?;
+        s.dcm_body_to_sensor = dcm;
+        cfg.validate()?;
+        self.cfg = cfg;
+        let bit = 1u8 << slot;
+        if dcm == crate::config::IDENTITY3 {
+            self.aligned |= bit;
+        } else {
+            self.aligned &= !bit;
+        }
+        Ok(())
+    }
+
     /// Forget the estimate: the filter is uninitialised until the next `init_*` (a
     /// reset command). The counters are kept.
     pub fn forget(&mut self) {

@@ -172,6 +172,7 @@ pub struct FlightApp<const H: usize = 32> {
     last_tick_cycles: u32,
     report: UpdateReport,
     offered: heapless::Vec<Measurement, 4>,
+    pending_mag_cal: Option<([[f32; 3]; 3], [f32; 3])>,
 }
 
 impl<const H: usize> FlightApp<H> {
@@ -202,6 +203,7 @@ impl<const H: usize> FlightApp<H> {
             last_tick_cycles: 0,
             report: UpdateReport::default(),
             offered: heapless::Vec::new(),
+            pending_mag_cal: None,
         })
     }
 
@@ -311,6 +313,9 @@ impl<const H: usize> FlightApp<H> {
     {
         self.tick = self.tick.wrapping_add(1);
         let mut summary = TickSummary::default();
+        if let Some((m, b)) = self.pending_mag_cal.take() {
+            hw.imu.set_mag_calibration(m, b);
+        }
         match self.mode {
             // The first tick only reports `Boot`.
             Mode::Boot => {
@@ -536,13 +541,13 @@ impl<const H: usize> FlightApp<H> {
                 } else {
                     0
                 };
-                now_us + period_us.saturating_sub(early)
+                now_us.saturating_add(period_us.saturating_sub(early))
             } else if now_us.saturating_sub(self.last_new_star_us) <= 2 * period_us {
-                now_us + tick_us
+                now_us.saturating_add(tick_us)
             } else {
                 // No solution for two periods (tracker lost or off): poll four times a
                 // period until it comes back.
-                now_us + period_us / 4
+                now_us.saturating_add(period_us / 4)
             };
         }
     }
@@ -708,6 +713,14 @@ impl<const H: usize> FlightApp<H> {
             Command::GateProbability(p) => self
                 .filter
                 .set_gate_probability(p)
+                .map_err(|_| Reject::OutOfRange)?,
+            // Applied to the IMU at the start of the next tick.
+            Command::MagCalibration { matrix, bias_t } => {
+                self.pending_mag_cal = Some((matrix, bias_t));
+            }
+            Command::VectorMounting { slot, dcm } => self
+                .filter
+                .set_vector_mounting(slot, dcm)
                 .map_err(|_| Reject::OutOfRange)?,
         }
         Ok(())

@@ -38,6 +38,8 @@
 //! | 0x182 | reset filter | key | u8 | must be 0x5A (a single flipped bit cannot reset) |
 //! | 0x183 | set mode | mode | u8 | [`Mode`] code |
 //! | 0x184 | gate probability | p | f32 | (0, 1] |
+//! | 0x185 | magnetometer calibration | M (row-major), b | 9 × f32, 3 × f32 | corrected = M (raw − b); \|Mᵢⱼ\| ≤ 2, det M in [0.5, 2]; T, \|bᵢ\| ≤ 1 mT |
+//! | 0x186 | vector-sensor mounting | slot, body → sensor DCM (row-major) | u8, 9 × f32 | 0–3 (0, 1 sun sensors, 2 magnetometer); a proper rotation to 1e-4 |
 //!
 //! Every command is checked completely — CRC, packet type, APID, length, finiteness and
 //! range — before it is returned, so a refused command changes nothing; the verdict
@@ -69,6 +71,11 @@ pub const APID_RESET_FILTER: u16 = 0x182;
 pub const APID_SET_MODE: u16 = 0x183;
 /// Gate-probability command APID.
 pub const APID_GATE: u16 = 0x184;
+
+/// Magnetometer-calibration command APID.
+pub const APID_MAG_CAL: u16 = 0x185;
+/// Vector-sensor-mounting command APID.
+pub const APID_MOUNTING: u16 = 0x186;
 
 /// The reset-filter command's key byte.
 pub const RESET_KEY: u8 = 0x5A;
@@ -181,6 +188,20 @@ pub enum Command {
     SetMode(Mode),
     /// Set the χ² gate probability.
     GateProbability(f32),
+    /// The ground's magnetometer calibration: `corrected = matrix · (raw − bias)`.
+    MagCalibration {
+        /// Soft-iron and scale correction, row-major.
+        matrix: [[f32; 3]; 3],
+        /// Hard-iron bias, T.
+        bias_t: [f32; 3],
+    },
+    /// A vector sensor's mounting (body → sensor, row-major).
+    VectorMounting {
+        /// Filter slot (0, 1 sun sensors, 2 magnetometer).
+        slot: u8,
+        /// Body → sensor rotation.
+        dcm: [[f32; 3]; 3],
+    },
 }
 
 /// A command with the header fields its verdict must quote.
@@ -485,6 +506,22 @@ pub fn frame_command(cmd: &Command, seq: u16, out: &mut [u8]) -> Option<usize> {
             p[..4].copy_from_slice(&g.to_be_bytes());
             (APID_GATE, 4)
         }
+        Command::MagCalibration { matrix, bias_t } => {
+            let mut w = Put { buf: &mut p, at: 0 };
+            for row in matrix {
+                w.f32s(row);
+            }
+            w.f32s(bias_t);
+            (APID_MAG_CAL, 48)
+        }
+        Command::VectorMounting { slot, dcm } => {
+            let mut w = Put { buf: &mut p, at: 0 };
+            w.bytes(&[*slot]);
+            for row in dcm {
+                w.f32s(row);
+            }
+            (APID_MOUNTING, 37)
+        }
     };
     frame_packet(PacketType::Tc, apid, seq, &p[..len], out)
 }
@@ -610,6 +647,39 @@ fn check_command(packet: &[u8], apid: u16) -> Result<Command, Reject> {
                 return Err(Reject::OutOfRange);
             }
             Ok(Command::GateProbability(p))
+        }
+        APID_MAG_CAL => {
+            need(48)?;
+            let matrix = [g.f32s::<3>(), g.f32s::<3>(), g.f32s::<3>()];
+            let bias_t = g.f32s::<3>();
+            if !matrix
+                .iter()
+                .flatten()
+                .chain(bias_t.iter())
+                .all(|x| x.is_finite())
+            {
+                return Err(Reject::NonFinite);
+            }
+            let det = det3(&matrix);
+            if matrix.iter().flatten().any(|x| x.abs() > 2.0)
+                || !(0.5..=2.0).contains(&det)
+                || bias_t.iter().any(|b| b.abs() > 1e-3)
+            {
+                return Err(Reject::OutOfRange);
+            }
+            Ok(Command::MagCalibration { matrix, bias_t })
+        }
+        APID_MOUNTING => {
+            need(37)?;
+            let [slot] = g.take();
+            let dcm = [g.f32s::<3>(), g.f32s::<3>(), g.f32s::<3>()];
+            if !dcm.iter().flatten().all(|x| x.is_finite()) {
+                return Err(Reject::NonFinite);
+            }
+            if slot > 3 || !is_rotation(&dcm) {
+                return Err(Reject::OutOfRange);
+            }
+            Ok(Command::VectorMounting { slot, dcm })
         }
         other => Err(Reject::UnknownApid(other)),
     }
@@ -824,6 +894,26 @@ pub fn parse_telemetry(packet: &[u8]) -> Result<(u16, Telemetry), Reject> {
         other => return Err(Reject::UnknownApid(other)),
     };
     Ok((seq, tm))
+}
+
+fn det3(m: &[[f32; 3]; 3]) -> f32 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
+/// Orthonormal rows to 1e-4 and determinant +1.
+fn is_rotation(m: &[[f32; 3]; 3]) -> bool {
+    for i in 0..3 {
+        for j in 0..3 {
+            let d: f32 = (0..3).map(|k| m[i][k] * m[j][k]).sum();
+            let want = if i == j { 1.0 } else { 0.0 };
+            if (d - want).abs() > 1e-4 {
+                return false;
+            }
+        }
+    }
+    det3(m) > 0.0
 }
 
 /// A SLIP deframer with a bounded buffer: feed the link's bytes, get each complete

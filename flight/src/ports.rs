@@ -68,6 +68,9 @@ pub trait Imu {
     fn start(&mut self) -> Result<(), Fault>;
     /// Read the sample that raised data-ready.
     fn read(&mut self) -> Result<ImuReading, Fault>;
+    /// Use this magnetometer calibration from the next sample on:
+    /// `corrected = matrix · (raw − bias_t)`.
+    fn set_mag_calibration(&mut self, matrix: [[f32; 3]; 3], bias_t: [f32; 3]);
 }
 
 /// A sun sensor.
@@ -192,6 +195,16 @@ impl<SPI: SpiDevice, D: DelayNs> Imu for AdisImu<SPI, D> {
         };
         self.state = next;
         result
+    }
+
+    fn set_mag_calibration(&mut self, matrix: [[f32; 3]; 3], bias_t: [f32; 3]) {
+        self.setup.mag_cal = Calibration {
+            matrix,
+            bias: bias_t,
+        };
+        if let AdisState::Ready(r) = &mut self.state {
+            r.set_calibration(self.setup.gyro_cal, self.setup.mag_cal);
+        }
     }
 
     fn read(&mut self) -> Result<ImuReading, Fault> {

@@ -57,10 +57,14 @@ fn config() -> AppConfig {
     }
 }
 
+/// The last magnetometer calibration the IMU was given: matrix, bias.
+type MagCal = Rc<Cell<Option<([[f32; 3]; 3], [f32; 3])>>>;
+
 /// An IMU that refuses its start-up `start_failures` times, then reads still.
 struct FakeImu {
     start_failures: u32,
     read_fails: Rc<Cell<bool>>,
+    mag_cal: MagCal,
 }
 
 impl Imu for FakeImu {
@@ -70,6 +74,9 @@ impl Imu for FakeImu {
             return Err(Fault::SelfTest(0x0400));
         }
         Ok(())
+    }
+    fn set_mag_calibration(&mut self, matrix: [[f32; 3]; 3], bias_t: [f32; 3]) {
+        self.mag_cal.set(Some((matrix, bias_t)));
     }
     fn read(&mut self) -> Result<ImuReading, Fault> {
         if self.read_fails.get() {
@@ -117,6 +124,7 @@ struct Rig {
     star_off: Rc<Cell<bool>>,
     imu_fails: Rc<Cell<bool>>,
     polls: Rc<Cell<u32>>,
+    mag_cal: MagCal,
     k: u64,
     ground: Vec<Telemetry>,
     deframer: Deframer,
@@ -129,12 +137,14 @@ impl Rig {
         let star_off = Rc::new(Cell::new(false));
         let imu_fails = Rc::new(Cell::new(false));
         let polls = Rc::new(Cell::new(0));
+        let mag_cal = Rc::new(Cell::new(None));
         Rig {
             app: FlightApp::new(config()).unwrap(),
             hw: Hardware {
                 imu: FakeImu {
                     start_failures,
                     read_fails: imu_fails.clone(),
+                    mag_cal: mag_cal.clone(),
                 },
                 sun1: Absent,
                 sun2: Absent,
@@ -148,6 +158,7 @@ impl Rig {
             star_off,
             imu_fails,
             polls,
+            mag_cal,
             k: 0,
             ground: Vec::new(),
             deframer: Deframer::new(),
@@ -333,7 +344,40 @@ fn commands_are_applied_or_refused_with_nothing_changed() {
     assert_eq!(before.0.orbit_epoch_gps_s, after.0.orbit_epoch_gps_s);
     assert_eq!(before.1, after.1, "the filter is untouched");
     assert_eq!(r.app.filter().gates(), gates);
-    assert_eq!(r.app.counters().commands_rejected, 3);
+    // A mounting for a slot the filter has no sensor in.
+    let eye = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    assert_eq!(
+        r.command(&Command::VectorMounting { slot: 3, dcm: eye }),
+        Some(7)
+    );
+    assert_eq!(r.app.filter().config().vector_sensors[3], None);
+    assert_eq!(r.app.counters().commands_rejected, 4);
+    // Calibration and mounting accepted: the IMU gets the calibration on the next
+    // tick, the filter the mounting at once, the estimate kept.
+    let m = [[1.02, 0.0, 0.0], [0.0, 0.98, 0.0], [0.0, 0.0, 1.0]];
+    assert_eq!(
+        r.command(&Command::MagCalibration {
+            matrix: m,
+            bias_t: [1e-7, 0.0, -1e-7]
+        }),
+        Some(0)
+    );
+    assert_eq!(r.mag_cal.get(), None);
+    r.ticks(1);
+    assert_eq!(r.mag_cal.get(), Some((m, [1e-7, 0.0, -1e-7])));
+    let turned = [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
+    assert_eq!(
+        r.command(&Command::VectorMounting {
+            slot: 0,
+            dcm: turned
+        }),
+        Some(0)
+    );
+    assert_eq!(
+        r.app.filter().config().vector_sensors[0].map(|v| v.dcm_body_to_sensor),
+        Some(turned)
+    );
+    assert!(r.app.filter().is_initialised());
     // Gate probability, set-mode and reset.
     assert_eq!(r.command(&Command::GateProbability(0.99)), Some(0));
     assert!(r.app.filter().gates().0 < gates.0);
@@ -400,4 +444,30 @@ fn the_downlink_carries_every_packet_kind_each_second() {
         parse_telemetry(&packet).unwrap(),
         (9, Telemetry::Status(st))
     );
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+    /// Any bytes on the command and GPS links, at any board times (backwards, equal,
+    /// huge), never panic; the application keeps ticking.
+    #[test]
+    fn any_link_bytes_and_times_never_panic(
+        steps in proptest::collection::vec(
+            (
+                proptest::prelude::any::<u64>(),
+                proptest::collection::vec(proptest::prelude::any::<u8>(), 0..120),
+                proptest::collection::vec(proptest::prelude::any::<u8>(), 0..160),
+            ),
+            1..40,
+        )
+    ) {
+        let mut r = Rig::new(0);
+        for (t, uplink, gps) in steps {
+            let mut tm = Vec::new();
+            r.app.uplink_rx(t, &uplink, &mut tm);
+            r.app.gps_rx(t, &gps);
+            r.app.tick(t, &mut r.hw, &mut tm);
+            r.ticks(1);
+        }
+    }
 }

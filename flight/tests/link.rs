@@ -3,9 +3,9 @@
 //! and every malformed command refused with its reason.
 
 use flight::link::{
-    APID_ATTITUDE, APID_GATE, APID_SET_TIME, APID_STATE_VECTOR, AttitudeTm, Command, Deframer,
-    MAX_FRAME, Mode, Reject, frame_attitude, frame_command, frame_packet, frame_verdict,
-    parse_command, parse_sensors, sensors_payload,
+    APID_ATTITUDE, APID_GATE, APID_MAG_CAL, APID_MOUNTING, APID_SET_TIME, APID_STATE_VECTOR,
+    AttitudeTm, Command, Deframer, MAX_FRAME, Mode, Reject, frame_attitude, frame_command,
+    frame_packet, frame_verdict, parse_command, parse_sensors, sensors_payload,
 };
 use proptest::prelude::*;
 use spacepackets::PacketType;
@@ -107,6 +107,14 @@ fn every_command_round_trips() {
         Command::ResetFilter,
         Command::SetMode(Mode::Coarse),
         Command::GateProbability(0.999),
+        Command::MagCalibration {
+            matrix: [[1.01, 0.002, 0.0], [0.0, 0.99, -0.003], [0.001, 0.0, 1.0]],
+            bias_t: [2.5e-7, -1.0e-6, 4.0e-7],
+        },
+        Command::VectorMounting {
+            slot: 1,
+            dcm: [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]],
+        },
     ];
     for (i, c) in cmds.iter().enumerate() {
         let p = command_packet(c, 40 + i as u16);
@@ -196,6 +204,60 @@ fn every_malformed_command_is_refused_with_its_reason() {
     assert_eq!(
         parse_command(&sv(f64::NAN, 7.6e3)).command,
         Err(Reject::NonFinite)
+    );
+    // Magnetometer calibration: singular, absurd bias, NaN, short.
+    let cal = |m: [f32; 9], b: [f32; 3]| {
+        let p: Vec<u8> = m
+            .iter()
+            .chain(b.iter())
+            .flat_map(|x| x.to_be_bytes())
+            .collect();
+        raw_tc(APID_MAG_CAL, &p)
+    };
+    let eye = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    assert!(parse_command(&cal(eye, [1e-6; 3])).command.is_ok());
+    let flat = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.1];
+    assert_eq!(
+        parse_command(&cal(flat, [0.0; 3])).command,
+        Err(Reject::OutOfRange)
+    );
+    assert_eq!(
+        parse_command(&cal(eye, [0.0, 2e-3, 0.0])).command,
+        Err(Reject::OutOfRange)
+    );
+    let mut nan = eye;
+    nan[4] = f32::NAN;
+    assert_eq!(
+        parse_command(&cal(nan, [0.0; 3])).command,
+        Err(Reject::NonFinite)
+    );
+    assert_eq!(
+        parse_command(&raw_tc(APID_MAG_CAL, &[0; 47])).command,
+        Err(Reject::WrongLength {
+            expected: 48,
+            got: 47
+        })
+    );
+    // Mounting: slot out of range, a reflection, not orthonormal.
+    let mount = |slot: u8, m: [f32; 9]| {
+        let mut p = vec![slot];
+        p.extend(m.iter().flat_map(|x| x.to_be_bytes()));
+        raw_tc(APID_MOUNTING, &p)
+    };
+    assert!(parse_command(&mount(2, eye)).command.is_ok());
+    assert_eq!(
+        parse_command(&mount(4, eye)).command,
+        Err(Reject::OutOfRange)
+    );
+    let mirror = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0];
+    assert_eq!(
+        parse_command(&mount(0, mirror)).command,
+        Err(Reject::OutOfRange)
+    );
+    let skew = [1.0, 0.01, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+    assert_eq!(
+        parse_command(&mount(0, skew)).command,
+        Err(Reject::OutOfRange)
     );
     // A flipped bit fails the CRC; telemetry is not a command; a short packet is cut.
     let mut p = command_packet(&Command::ResetFilter, 3);
