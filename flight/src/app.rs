@@ -512,6 +512,8 @@ impl<const H: usize> FlightApp<H> {
             let period_us = tick_us * u64::from(self.cfg.star_every);
             let mut new = false;
             match hw.star.read() {
+                // No new image since the last read: not a fault.
+                Err(crate::ports::Fault::Stale) => {}
                 Err(_) => self.counters.star_faults = self.counters.star_faults.wrapping_add(1),
                 Ok(res) => match res.attitude {
                     None => self.counters.star_invalid = self.counters.star_invalid.wrapping_add(1),

@@ -9,7 +9,10 @@ use embedded_hal::delay::DelayNs;
 use embedded_hal::spi::SpiDevice;
 use embedded_io::{Read, ReadReady, Write};
 use sensor_drivers::Error;
-use sensor_drivers::adis16405::{Adis16405, Calibration, GyroRange, Ready, Timing, Unverified};
+use sensor_drivers::adis16405::{
+    Adis16405, Calibration, DataReadyPin, GyroRange, Ready, TimeBase, Timing, Unverified,
+};
+use sensor_drivers::clock::Clock;
 use sensor_drivers::ss411::{Ss411, SunReading};
 use sensor_drivers::star_tracker::{StarResult, StarTracker};
 
@@ -33,6 +36,8 @@ pub enum Fault {
     Config,
     /// The IMU has not passed its start-up checks.
     NotStarted,
+    /// The star tracker has no new result since the last read.
+    Stale,
 }
 
 impl Fault {
@@ -46,6 +51,7 @@ impl Fault {
             Error::WrongProductId { id } => Fault::WrongProductId(*id),
             Error::SelfTestFailed { diag } => Fault::SelfTest(*diag),
             Error::InvalidConfig | Error::RequestTooLong => Fault::Config,
+            Error::StaleResult { .. } => Fault::Stale,
             _ => Fault::Frame,
         }
     }
@@ -102,20 +108,22 @@ impl StarCamera for Absent {
     }
 }
 
-impl<U, D> SunSensor for Ss411<U, D>
+impl<U, D, C> SunSensor for Ss411<U, D, C>
 where
     U: Read + Write + ReadReady,
     D: DelayNs,
+    C: Clock,
 {
     fn measure(&mut self) -> Result<SunReading, Fault> {
         Ss411::measure(self).map_err(|e| Fault::from_driver(&e))
     }
 }
 
-impl<U, D> StarCamera for StarTracker<U, D>
+impl<U, D, C> StarCamera for StarTracker<U, D, C>
 where
     U: Read + Write + ReadReady,
     D: DelayNs,
+    C: Clock,
 {
     fn read(&mut self) -> Result<StarResult, Fault> {
         self.read_result().map_err(|e| Fault::from_driver(&e))
@@ -135,6 +143,10 @@ pub struct AdisSetup {
     pub mag_cal: Calibration,
     /// Run the internal self-test at start-up.
     pub self_test: bool,
+    /// Internal sample period (SMPL_PRD: time base and Ns), if not the power-on one.
+    pub sample_period: Option<(TimeBase, u8)>,
+    /// Data-ready output: pin and polarity (`true` active high), if used.
+    pub data_ready: Option<(DataReadyPin, bool)>,
 }
 
 enum AdisState<SPI, D> {
@@ -178,6 +190,13 @@ impl<SPI: SpiDevice, D: DelayNs> AdisImu<SPI, D> {
         }
         imu.set_filter_and_range(s.filter_taps_log2, s.range)
             .map_err(f)?;
+        if let Some((base, ns)) = s.sample_period {
+            imu.set_sample_period(base, ns).map_err(f)?;
+        }
+        if let Some((pin, active_high)) = s.data_ready {
+            imu.configure_data_ready(true, active_high, pin)
+                .map_err(f)?;
+        }
         imu.set_calibration(s.gyro_cal, s.mag_cal);
         Ok(())
     }

@@ -57,6 +57,7 @@ pub struct Instruments {
     star_period: f64,
     latency: f64,
     next_image: f64,
+    images: u32,
     history: VecDeque<(f64, Q)>,
     history_len: usize,
     rng_gyro: StdRng,
@@ -143,6 +144,7 @@ impl Instruments {
             star_period: 1.0 / sc.star_tracker.rate_hz,
             latency,
             next_image: 0.0,
+            images: 0,
             history: VecDeque::new(),
             history_len: (latency / dt).ceil() as usize + 3,
             rng_gyro: rng_for(seed, 1),
@@ -217,7 +219,9 @@ impl Instruments {
                 rate_rad_s: world.att.w.into(),
                 epoch_s: self.next_image,
                 valid,
+                sequence: self.images,
             });
+            self.images = self.images.wrapping_add(1);
             self.next_image += self.star_period;
         }
     }

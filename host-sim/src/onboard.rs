@@ -152,6 +152,10 @@ pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
             bias: [b.x as f32, b.y as f32, b.z as f32],
         },
         self_test: true,
+        // The simulated device's data arrive each step; no decimation or data-ready
+        // line to set up.
+        sample_period: None,
+        data_ready: None,
     }
 }
 

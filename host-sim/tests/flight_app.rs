@@ -53,14 +53,14 @@ fn modes_run_boot_coarse_fine_and_back_when_the_star_tracker_goes_off() {
         (260.0..=261.5).contains(&to_fine),
         "fine again at {to_fine} s"
     );
-    // Telemetry counts the five transitions after Boot, and the tracker's empty results
-    // (a poll each that found no solution).
+    // Telemetry counts the five transitions after Boot, and the tracker's empty results:
+    // one per image it took without a solution (reading the same result again is
+    // stale, refused by the driver on its sequence number, and not counted).
     let status = logs.status.last().expect("status packets").1;
     assert_eq!(status.mode_transitions, 5);
     assert_eq!(r.summary.mode_transitions, 5);
-    // Polled every tick for the first one to two periods, then four times a period.
     assert!(
-        (20 + 58 * 4..=2 * 20 + 59 * 4).contains(&status.counters.star_invalid),
+        (59..=61).contains(&status.counters.star_invalid),
         "{} empty star results",
         status.counters.star_invalid
     );

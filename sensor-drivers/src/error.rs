@@ -60,4 +60,10 @@ pub enum Error<E> {
     },
     /// A configuration value is out of the device's range.
     InvalidConfig,
+    /// The star tracker returned the result it returned last (same sequence number):
+    /// no new image since.
+    StaleResult {
+        /// The repeated sequence number.
+        sequence: u32,
+    },
 }

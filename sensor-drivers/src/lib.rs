@@ -18,10 +18,15 @@
 #![deny(missing_docs)]
 
 pub mod adis16405;
+pub mod clock;
 mod error;
 pub mod novatel;
 pub mod nsp;
 pub mod ss411;
 pub mod star_tracker;
+// The ring needs word-sized atomic loads and stores, which msp430-none-elf lacks (the
+// MSP430 build leaves it out).
+#[cfg(not(target_arch = "msp430"))]
+pub mod uart;
 
 pub use error::Error;

@@ -17,6 +17,7 @@ use embedded_hal::delay::DelayNs;
 use embedded_io::{Read, ReadReady, Write};
 
 use crate::Error;
+use crate::clock::{Clock, PauseClock};
 use crate::nsp::{Command, Link, LinkConfig};
 
 /// APP-COMMAND data that starts a measurement (*uncertain*).
@@ -177,8 +178,8 @@ pub fn judge(v: [f32; 3], fit: i8, geometry: i8, cfg: &Ss411Config) -> SunReadin
 
 /// The SS-411 on an NSP link.
 #[derive(Debug)]
-pub struct Ss411<U, D> {
-    link: Link<U, D>,
+pub struct Ss411<U, D, C = PauseClock> {
+    link: Link<U, D, C>,
     cfg: Ss411Config,
 }
 
@@ -187,10 +188,23 @@ where
     U: Read + ReadReady + Write,
     D: DelayNs,
 {
-    /// A sensor on `uart`.
+    /// A sensor on `uart`, its reply deadlines counting only the driver's pauses
+    /// ([`PauseClock`]).
     pub fn new(uart: U, delay: D, cfg: Ss411Config) -> Self {
+        Ss411::with_clock(uart, delay, PauseClock::default(), cfg)
+    }
+}
+
+impl<U, D, C> Ss411<U, D, C>
+where
+    U: Read + ReadReady + Write,
+    D: DelayNs,
+    C: Clock,
+{
+    /// A sensor on `uart` with reply deadlines on `clock` (a board's monotonic timer).
+    pub fn with_clock(uart: U, delay: D, clock: C, cfg: Ss411Config) -> Self {
         Ss411 {
-            link: Link::new(uart, delay, cfg.link),
+            link: Link::with_clock(uart, delay, clock, cfg.link),
             cfg,
         }
     }

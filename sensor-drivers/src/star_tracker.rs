@@ -17,6 +17,7 @@ use embedded_hal::delay::DelayNs;
 use embedded_io::{Read, ReadReady, Write};
 
 use crate::Error;
+use crate::clock::{Clock, PauseClock};
 use crate::nsp::{Command, Link, LinkConfig};
 
 /// Bytes of the READ_RESULT data this driver reads.
@@ -205,9 +206,10 @@ pub fn decode_result<E>(data: &[u8], cfg: &StarTrackerConfig) -> Result<StarResu
 
 /// The star tracker on an NSP link.
 #[derive(Debug)]
-pub struct StarTracker<U, D> {
-    link: Link<U, D>,
+pub struct StarTracker<U, D, C = PauseClock> {
+    link: Link<U, D, C>,
     cfg: StarTrackerConfig,
+    last_sequence: Option<u32>,
 }
 
 impl<U, D> StarTracker<U, D>
@@ -215,11 +217,25 @@ where
     U: Read + ReadReady + Write,
     D: DelayNs,
 {
-    /// A tracker on `uart`.
+    /// A tracker on `uart`, its reply deadlines counting only the driver's pauses
+    /// ([`PauseClock`]).
     pub fn new(uart: U, delay: D, cfg: StarTrackerConfig) -> Self {
+        StarTracker::with_clock(uart, delay, PauseClock::default(), cfg)
+    }
+}
+
+impl<U, D, C> StarTracker<U, D, C>
+where
+    U: Read + ReadReady + Write,
+    D: DelayNs,
+    C: Clock,
+{
+    /// A tracker on `uart` with reply deadlines on `clock` (a board's monotonic timer).
+    pub fn with_clock(uart: U, delay: D, clock: C, cfg: StarTrackerConfig) -> Self {
         StarTracker {
-            link: Link::new(uart, delay, cfg.link),
+            link: Link::with_clock(uart, delay, clock, cfg.link),
             cfg,
+            last_sequence: None,
         }
     }
 
@@ -228,11 +244,20 @@ where
         self.link.release()
     }
 
-    /// Read the latest result (READ_RESULT, no request data).
+    /// Read the latest result (READ_RESULT, no request data). A result whose sequence
+    /// number is the last one returned is [`Error::StaleResult`]: the tracker has no
+    /// new image yet, and its solution must not be used twice.
     pub fn read_result(&mut self) -> Result<StarResult, Error<U::Error>> {
         let r = self
             .link
             .transact(self.cfg.address, Command::ReadResult, &[])?;
-        decode_result(&r, &self.cfg)
+        let res = decode_result(&r, &self.cfg)?;
+        if self.last_sequence == Some(res.sequence) {
+            return Err(Error::StaleResult {
+                sequence: res.sequence,
+            });
+        }
+        self.last_sequence = Some(res.sequence);
+        Ok(res)
     }
 }

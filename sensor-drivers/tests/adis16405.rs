@@ -25,11 +25,12 @@ fn frame_w(bytes: [u8; 2]) -> Vec<T<u8>> {
     ]
 }
 
-/// A one-frame transaction reading `bytes`.
+/// A one-frame transaction reading `bytes` while sending 0x0000 (defined bytes on
+/// MOSI, a harmless read of register 0x00).
 fn frame_r(bytes: [u8; 2]) -> Vec<T<u8>> {
     vec![
         T::transaction_start(),
-        T::read_vec(bytes.to_vec()),
+        T::transfer(vec![0x00, 0x00], bytes.to_vec()),
         T::transaction_end(),
     ]
 }
@@ -118,7 +119,7 @@ fn burst_read_decodes_to_si_units() {
     let dev_script = vec![
         T::transaction_start(),
         T::write_vec(vec![0x3E, 0x00]),
-        T::read_vec(rx),
+        T::transfer(vec![0u8; 24], rx),
         T::transaction_end(),
     ];
     let mut dev = verified(dev_script);
@@ -150,7 +151,7 @@ fn alarm_flag_triggers_a_diag_stat_read() {
     let mut script = vec![
         T::transaction_start(),
         T::write_vec(vec![0x3E, 0x00]),
-        T::read_vec(rx),
+        T::transfer(vec![0u8; 24], rx),
         T::transaction_end(),
     ];
     script.extend(read(DIAG_STAT, 0x0010)); // bit 4: over-range
@@ -172,7 +173,7 @@ fn range_change_rescales_the_gyro() {
     script.extend(vec![
         T::transaction_start(),
         T::write_vec(vec![0x3E, 0x00]),
-        T::read_vec(rx),
+        T::transfer(vec![0u8; 24], rx),
         T::transaction_end(),
     ]);
     let mut dev = verified(script);
@@ -272,7 +273,7 @@ fn calibration_is_applied_to_gyro_and_magnetometer() {
     let mut dev = verified(vec![
         T::transaction_start(),
         T::write_vec(vec![0x3E, 0x00]),
-        T::read_vec(rx),
+        T::transfer(vec![0u8; 24], rx),
         T::transaction_end(),
     ]);
     // Swap x into y with a 1 % scale error corrected, and remove a 1 µT hard-iron bias.

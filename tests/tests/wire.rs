@@ -104,6 +104,7 @@ fn star_tracker_round_trip_in_both_wire_orders() {
             rate_rad_s: [1e-3, -2e-3, 3e-3],
             epoch_s: 12.5,
             valid: true,
+            sequence: 1,
         })));
         let cfg = StarTrackerConfig {
             order: if scalar_first {
@@ -135,6 +136,7 @@ fn star_tracker_round_trip_in_both_wire_orders() {
         rate_rad_s: [0.0; 3],
         epoch_s: 0.0,
         valid: true,
+        sequence: 1,
     })));
     let cfg = StarTrackerConfig {
         order: QuaternionOrder::ScalarLast,

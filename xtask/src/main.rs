@@ -4,7 +4,8 @@
 //!   `thumbv7em-none-eabihf`, `thumbv6m-none-eabi` and `msp430-none-elf` (nightly,
 //!   `-Z build-std=core`), measured with `llvm-size` on the library's object code
 //!   (profile `size`: release without LTO), and of the linked `firmware-stm32` image.
-//! - `qemu`: build `firmware-stm32` and run it on QEMU's netduinoplus2 (STM32F405).
+//! - `qemu`: build `firmware-stm32`'s fixed-input timing example and run it on QEMU's
+//!   netduinoplus2 (STM32F405).
 //! - `record-inputs`: fly `thesis-4` for 60 s in `host-sim` and store what the drivers
 //!   decoded as `ekf-bench/data/thesis4-60s.bin`, the benchmark's recorded inputs.
 //! - `bench [--check]`: build `ekf-bench` for Cortex-M4F and Cortex-M0, count
@@ -26,7 +27,7 @@ fn main() -> ExitCode {
         Some("bench") => bench::bench(std::env::args().any(|a| a == "--check")),
         _ => {
             eprintln!(
-                "usage: cargo xtask <size|qemu|record-inputs|bench [--check]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32 under qemu-system-arm (netduinoplus2)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md"
+                "usage: cargo xtask <size|qemu|record-inputs|bench [--check]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md"
             );
             return ExitCode::from(2);
         }
@@ -163,8 +164,25 @@ fn build_firmware() -> Result<PathBuf, String> {
     Ok(root().join("target/thumbv7em-none-eabihf/release/firmware-stm32"))
 }
 
+/// Release build of the fixed-input timing program (`firmware-stm32`'s example, the one
+/// that runs under QEMU: the flight binary waits for a PLL that QEMU's RCC never locks).
+fn build_fixed_input() -> Result<PathBuf, String> {
+    run(Command::new("cargo").args([
+        "build",
+        "--quiet",
+        "--release",
+        "-p",
+        "firmware-stm32",
+        "--target",
+        "thumbv7em-none-eabihf",
+        "--example",
+        "fixed_input",
+    ]))?;
+    Ok(root().join("target/thumbv7em-none-eabihf/release/examples/fixed_input"))
+}
+
 fn qemu() -> Result<(), String> {
-    let fw = build_firmware()?;
+    let fw = build_fixed_input()?;
     let out = run(&mut qemu_command(&fw))?;
     print!("{out}");
     Ok(())

@@ -158,6 +158,28 @@ impl ErrorType for AdisDevice {
     type Error = Infallible;
 }
 
+impl AdisDevice {
+    /// Fill `r` with the burst words from byte `pos` on, or with the latched register.
+    fn answer(&mut self, r: &mut [u8], burst: Option<[u16; 12]>, pos: &mut usize) {
+        if let Some(words) = burst {
+            for b in r.iter_mut() {
+                let wd = words.get(*pos / 2).copied().unwrap_or(0);
+                *b = if pos.is_multiple_of(2) {
+                    (wd >> 8) as u8
+                } else {
+                    wd as u8
+                };
+                *pos += 1;
+            }
+        } else {
+            let v = self.read_latched().to_be_bytes();
+            for (b, x) in r.iter_mut().zip(v) {
+                *b = x;
+            }
+        }
+    }
+}
+
 impl SpiDevice for AdisDevice {
     fn transaction(&mut self, ops: &mut [Operation<'_, u8>]) -> Result<(), Infallible> {
         let mut burst: Option<[u16; 12]> = None;
@@ -174,23 +196,22 @@ impl SpiDevice for AdisDevice {
                         self.latched = usize::from(w[0] & 0x7F);
                     }
                 }
+                // Full duplex: what goes out while the answer comes back is the next
+                // command (a driver sends 0x0000, a read of register 0, while it reads).
+                Operation::Transfer(r, w) => {
+                    self.answer(r, burst, &mut pos);
+                    if burst.is_none() && w.len() >= 2 {
+                        if w[0] & 0x80 != 0 {
+                            self.write_byte(usize::from(w[0] & 0x7F), w[1]);
+                        } else {
+                            self.latched = usize::from(w[0] & 0x7F);
+                        }
+                    }
+                }
                 Operation::Read(r) => {
-                    if let Some(words) = burst {
-                        for b in r.iter_mut() {
-                            let wd = words.get(pos / 2).copied().unwrap_or(0);
-                            *b = if pos.is_multiple_of(2) {
-                                (wd >> 8) as u8
-                            } else {
-                                wd as u8
-                            };
-                            pos += 1;
-                        }
-                    } else {
-                        let v = self.read_latched().to_be_bytes();
-                        for (b, x) in r.iter_mut().zip(v) {
-                            *b = x;
-                        }
-                        // The read frame itself clocks in zeros: FLASH_CNT is latched next.
+                    self.answer(r, burst, &mut pos);
+                    // The read frame itself clocks in zeros: FLASH_CNT is latched next.
+                    if burst.is_none() {
                         self.latched = 0;
                     }
                 }

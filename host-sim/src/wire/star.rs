@@ -20,6 +20,8 @@ pub struct StarSolution {
     pub epoch_s: f64,
     /// The solution is valid.
     pub valid: bool,
+    /// The image's sequence number (one per image, as the tracker counts them).
+    pub sequence: u32,
 }
 
 /// The device.
@@ -31,7 +33,6 @@ pub struct StarDevice {
     pub scalar_first: bool,
     /// The solution, set by the simulator.
     pub solution: Rc<RefCell<Option<StarSolution>>>,
-    sequence: u32,
 }
 
 impl StarDevice {
@@ -45,7 +46,6 @@ impl StarDevice {
             address,
             scalar_first,
             solution,
-            sequence: 0,
         }
     }
 }
@@ -59,7 +59,6 @@ impl Responder for StarDevice {
         if req.mcf & 0x1F != READ_RESULT {
             return Some((false, vec![]));
         }
-        self.sequence = self.sequence.wrapping_add(1);
         let s = (*self.solution.borrow())?;
         // 0x40 consistent solution, 0x10 full processing, 0x0C image success.
         let code: u32 = if s.valid { 0x5C } else { 0x0C };
@@ -69,7 +68,7 @@ impl Responder for StarDevice {
             s.q
         };
         let mut d = Vec::with_capacity(0x48);
-        d.extend(self.sequence.to_le_bytes());
+        d.extend(s.sequence.to_le_bytes());
         d.extend(code.to_le_bytes());
         for c in q {
             d.extend(c.to_le_bytes());

@@ -40,10 +40,13 @@ pub struct Ready;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Timing {
-    /// Stall between 16-bit frames, µs. The datasheet's minimum is ~9 µs (75 µs in
-    /// low-power mode); the exact figure is *uncertain*, so the default is the Linux
-    /// driver's 50 µs.
+    /// Stall between 16-bit frames in normal mode (SMPL_PRD[7:0] ≤ 0x08), µs. The
+    /// datasheet's minimum is ~9 µs; the exact figure is *uncertain*, so the default is
+    /// the Linux driver's 50 µs.
     pub stall_us: u32,
+    /// Stall between frames in low-power mode (SMPL_PRD[7:0] > 0x08), µs: the
+    /// datasheet's 75 µs.
+    pub low_power_stall_us: u32,
     /// Wait after a software reset, ms (the Linux driver's 170 ms).
     pub reset_ms: u32,
     /// Wait for the internal self-test, ms (~12 ms; 20 ms default margin).
@@ -54,6 +57,7 @@ impl Default for Timing {
     fn default() -> Self {
         Timing {
             stall_us: 50,
+            low_power_stall_us: 75,
             reset_ms: 170,
             self_test_ms: 20,
         }
@@ -69,6 +73,8 @@ pub struct Adis16405<SPI, D, MODE = Ready> {
     range: GyroRange,
     gyro_cal: Calibration,
     mag_cal: Calibration,
+    /// SMPL_PRD[7:0] > 0x08 was set: low-power mode (longer stall, slower SCLK).
+    low_power: bool,
     _mode: PhantomData<MODE>,
 }
 
@@ -82,6 +88,7 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Unverified> {
             range: GyroRange::Dps300,
             gyro_cal: Calibration::default(),
             mag_cal: Calibration::default(),
+            low_power: false,
             _mode: PhantomData,
         }
     }
@@ -92,7 +99,7 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Unverified> {
         let id = match read_reg(
             &mut self.spi,
             &mut self.delay,
-            self.timing,
+            self.timing.stall_us,
             register::PROD_ID,
         ) {
             Ok(id) => id,
@@ -104,7 +111,7 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Unverified> {
         let avg = match read_reg(
             &mut self.spi,
             &mut self.delay,
-            self.timing,
+            self.timing.stall_us,
             register::SENS_AVG,
         ) {
             Ok(v) => v,
@@ -120,6 +127,7 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Unverified> {
             range,
             gyro_cal: self.gyro_cal,
             mag_cal: self.mag_cal,
+            low_power: false,
             _mode: PhantomData,
         })
     }
@@ -142,7 +150,8 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Ready> {
     /// Read one register: frame `[addr & 0x7F, 0x00]`, stall, then the value comes back
     /// big-endian in the next frame.
     pub fn read_register(&mut self, addr: u8) -> Result<u16, Error<SPI::Error>> {
-        read_reg(&mut self.spi, &mut self.delay, self.timing, addr)
+        let stall = self.stall_us();
+        read_reg(&mut self.spi, &mut self.delay, stall, addr)
     }
 
     /// Write a 16-bit register one byte per frame: `[0x80 | addr, low]`, then
@@ -153,18 +162,39 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Ready> {
             self.spi
                 .write(&[0x80 | (a & 0x7F), byte])
                 .map_err(Error::Io)?;
-            self.delay.delay_us(self.timing.stall_us);
+            self.delay.delay_us(self.stall_us());
         }
         Ok(())
+    }
+
+    /// The stall between frames in the sample mode set: [`Timing::stall_us`] in normal
+    /// mode, [`Timing::low_power_stall_us`] once SMPL_PRD[7:0] > 0x08 was written.
+    #[must_use]
+    pub fn stall_us(&self) -> u32 {
+        if self.low_power {
+            self.timing.low_power_stall_us
+        } else {
+            self.timing.stall_us
+        }
+    }
+
+    /// The fastest SCLK this driver's reads allow in the sample mode set, Hz: 1 MHz
+    /// (the burst-read limit, under the 2 MHz of normal mode), 300 kHz in low-power
+    /// mode (ADIS16400/16405 datasheet).
+    #[must_use]
+    pub fn max_sclk_hz(&self) -> u32 {
+        if self.low_power { 300_000 } else { 1_000_000 }
     }
 
     /// Burst read: command 0x3E00, then twelve words with chip select held.
     pub fn burst(&mut self) -> Result<BurstWords, Error<SPI::Error>> {
         let mut rx = [0u8; 2 * register::BURST_WORDS];
+        // Zeros on MOSI while the words come back, not whatever the bus leaves there.
+        let zeros = [0u8; 2 * register::BURST_WORDS];
         self.spi
             .transaction(&mut [
                 Operation::Write(&[register::BURST_CMD, 0x00]),
-                Operation::Read(&mut rx),
+                Operation::Transfer(&mut rx, &zeros),
             ])
             .map_err(Error::Io)?;
         let mut words = [0u16; register::BURST_WORDS];
@@ -202,7 +232,9 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Ready> {
             TimeBase::Short => 0,
             TimeBase::Long => 0x80,
         };
-        self.write_register(register::SMPL_PRD, u16::from(b | ns))
+        self.write_register(register::SMPL_PRD, u16::from(b | ns))?;
+        self.low_power = (b | ns) > 0x08;
+        Ok(())
     }
 
     /// Sample rate a SMPL_PRD setting gives, Hz.
@@ -285,13 +317,15 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Ready> {
 fn read_reg<SPI: SpiDevice, D: DelayNs>(
     spi: &mut SPI,
     delay: &mut D,
-    timing: Timing,
+    stall_us: u32,
     addr: u8,
 ) -> Result<u16, Error<SPI::Error>> {
     spi.write(&[addr & 0x7F, 0x00]).map_err(Error::Io)?;
-    delay.delay_us(timing.stall_us);
+    delay.delay_us(stall_us);
+    // The value comes back while 0x0000 goes out (a read of register 0x00, harmless),
+    // never undefined bytes.
     let mut rx = [0u8; 2];
-    spi.read(&mut rx).map_err(Error::Io)?;
-    delay.delay_us(timing.stall_us);
+    spi.transfer(&mut rx, &[0x00, 0x00]).map_err(Error::Io)?;
+    delay.delay_us(stall_us);
     Ok(u16::from_be_bytes(rx))
 }

@@ -1,4 +1,11 @@
-//! One NSP poll/reply exchange over a UART, with a time-out budget.
+//! One NSP poll/reply exchange over a UART, with a deadline on a monotonic clock.
+//!
+//! The reply time-out is a deadline: `now + reply_timeout_us` on the link's
+//! [`Clock`]. Until it passes, a frame with a bad CRC or escape, a reply from another
+//! device, or a reply to another command is skipped (a bus shared with other hosts and
+//! sensors carries them); at the deadline the last one skipped is the error, or
+//! [`Error::Timeout`] when nothing came. A NACK from the device polled ends the
+//! exchange at once: it is the device's answer.
 
 use embedded_hal::delay::DelayNs;
 use embedded_io::{Read, ReadReady, Write};
@@ -6,6 +13,11 @@ use heapless::Vec;
 
 use super::{Command, FrameDecoder, FrameError, MAX_BODY, Mcf, encode_frame};
 use crate::Error;
+use crate::clock::{Clock, PauseClock};
+
+/// Most bytes one exchange reads before giving up (a babbling bus cannot hold it, even
+/// on a clock that counts only pauses): four largest frames.
+const MAX_BYTES_PER_EXCHANGE: usize = 4 * 2 * MAX_BODY;
 
 /// Largest request data this link sends, bytes.
 pub const MAX_REQUEST_DATA: usize = 64;
@@ -34,11 +46,13 @@ impl Default for LinkConfig {
     }
 }
 
-/// A UART (`embedded_io::{Read, ReadReady, Write}`) and a delay for time-outs.
+/// A UART (`embedded_io::{Read, ReadReady, Write}`), a delay for the pauses between
+/// polls of the receiver, and a clock for the deadline.
 #[derive(Debug)]
-pub struct Link<U, D> {
+pub struct Link<U, D, C = PauseClock> {
     uart: U,
     delay: D,
+    clock: C,
     cfg: LinkConfig,
     decoder: FrameDecoder,
 }
@@ -51,11 +65,24 @@ where
     U: Read + ReadReady + Write,
     D: DelayNs,
 {
-    /// A link on `uart`, timing with `delay`.
+    /// A link on `uart` whose deadlines count only its own pauses ([`PauseClock`]).
     pub fn new(uart: U, delay: D, cfg: LinkConfig) -> Link<U, D> {
+        Link::with_clock(uart, delay, PauseClock::default(), cfg)
+    }
+}
+
+impl<U, D, C> Link<U, D, C>
+where
+    U: Read + ReadReady + Write,
+    D: DelayNs,
+    C: Clock,
+{
+    /// A link on `uart` with deadlines on `clock`.
+    pub fn with_clock(uart: U, delay: D, clock: C, cfg: LinkConfig) -> Link<U, D, C> {
         Link {
             uart,
             delay,
+            clock,
             cfg,
             decoder: FrameDecoder::new(),
         }
@@ -107,7 +134,12 @@ where
     }
 
     fn receive(&mut self, dest: u8, cmd: Command) -> Result<Reply, Error<U::Error>> {
-        let mut waited: u32 = 0;
+        let deadline = self
+            .clock
+            .now_us()
+            .saturating_add(u64::from(self.cfg.reply_timeout_us));
+        let mut skipped: Option<Error<U::Error>> = None;
+        let mut read = 0usize;
         let mut chunk = [0u8; 32];
         loop {
             let n = if self.uart.read_ready().map_err(Error::Io)? {
@@ -115,42 +147,41 @@ where
             } else {
                 0
             };
-            if n == 0 {
-                if waited >= self.cfg.reply_timeout_us {
-                    return Err(Error::Timeout);
-                }
-                let step = self
-                    .cfg
-                    .poll_interval_us
-                    .clamp(1, self.cfg.reply_timeout_us - waited);
-                self.delay.delay_us(step);
-                waited += step;
-                continue;
-            }
+            let host = self.cfg.host_address;
             for &b in chunk.iter().take(n) {
-                let host = self.cfg.host_address;
                 match self.decoder.push(b) {
                     Ok(None) => {}
                     Ok(Some(f)) if f.dest != host => {}
+                    Ok(Some(f)) if f.src != dest => {
+                        skipped = Some(Error::WrongAddress {
+                            expected: dest,
+                            got: f.src,
+                        });
+                    }
+                    Ok(Some(f)) if f.mcf.command() != cmd as u8 || f.mcf.is_poll() => {
+                        skipped = Some(Error::UnexpectedReply { mcf: f.mcf.0 });
+                    }
+                    Ok(Some(f)) if !f.mcf.is_ack() => {
+                        return Err(Error::Nack { command: cmd as u8 });
+                    }
                     Ok(Some(f)) => {
-                        if f.src != dest {
-                            return Err(Error::WrongAddress {
-                                expected: dest,
-                                got: f.src,
-                            });
-                        }
-                        if f.mcf.command() != cmd as u8 || f.mcf.is_poll() {
-                            return Err(Error::UnexpectedReply { mcf: f.mcf.0 });
-                        }
-                        if !f.mcf.is_ack() {
-                            return Err(Error::Nack { command: cmd as u8 });
-                        }
                         // data.len() ≤ MAX_BODY − 5, so this cannot fail.
                         return Vec::from_slice(f.data)
                             .map_err(|_| Error::Frame(FrameError::Overlong));
                     }
-                    Err(e) => return Err(Error::Frame(e)),
+                    Err(e) => skipped = Some(Error::Frame(e)),
                 }
+            }
+            read += n;
+            let now = self.clock.now_us();
+            if now >= deadline || read >= MAX_BYTES_PER_EXCHANGE {
+                return Err(skipped.unwrap_or(Error::Timeout));
+            }
+            if n == 0 {
+                let left = u32::try_from(deadline - now).unwrap_or(u32::MAX);
+                let step = self.cfg.poll_interval_us.clamp(1, left);
+                self.delay.delay_us(step);
+                self.clock.paused(step);
             }
         }
     }

@@ -1,0 +1,100 @@
+//! The flight configuration the board starts with: the thesis hardware's datasheet
+//! figures (the same numbers `host-sim`'s default scenario flies), mountings, rates.
+//! Mountings, the magnetometer calibration and the gate probability can be changed in
+//! flight by telecommand (`flight/README.md`).
+
+use ekf_core::{Arw, DatasheetFigures, FilterConfig, Rrw, VectorNoise, VectorSensorFigures};
+use flight::app::AppConfig;
+use flight::ports::AdisSetup;
+use flight::refs::field::FieldModel;
+use flight::refs::service::ServiceConfig;
+use sensor_drivers::adis16405::{Calibration, DataReadyPin, GyroRange, TimeBase};
+
+use crate::board;
+
+const IDENTITY: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// Body → sensor for a rotation of `deg` about body y.
+fn rot_y(deg: f32) -> [[f32; 3]; 3] {
+    let (s, c) = libm::sincosf(deg.to_radians());
+    [[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]]
+}
+
+/// Body → tracker: boresight tilted 30° from body +z about body x.
+fn tracker_mount() -> [[f32; 3]; 3] {
+    let (s, c) = libm::sincosf(30.0f32.to_radians());
+    [[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]]
+}
+
+/// The filter: ADIS16405 gyro (ARW 0.028 °/√s, RRW 1.8e-4 °/s/√s, ±75 °/s; bias
+/// within 3 °/s before calibration), star tracker 70″ 3σ across and 490″ about the
+/// boresight, SS-411s at ±20° from +z about y with 2° rms, magnetometer 1.25e-7 T.
+#[must_use]
+pub fn filter_config() -> FilterConfig {
+    let sun = |deg: f32| VectorSensorFigures {
+        dcm_body_to_sensor: rot_y(deg),
+        noise: VectorNoise::DegRms(2.0),
+    };
+    let d = DatasheetFigures {
+        gyro_arw: Arw::DegPerSqrtSecond(0.028),
+        gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(0.000_18),
+        gyro_initial_bias_deg_s: 3.0,
+        gyro_range_deg_s: 75.0,
+        star_arcsec_3sigma: [70.0, 70.0, 490.0],
+        star_dcm_body_to_tracker: tracker_mount(),
+        vector_sensors: [
+            Some(sun(20.0)),
+            Some(sun(160.0)),
+            Some(VectorSensorFigures {
+                dcm_body_to_sensor: IDENTITY,
+                noise: VectorNoise::FieldRms {
+                    noise: 1.25e-7,
+                    magnitude: 30e-6,
+                },
+            }),
+            None,
+        ],
+        initial_attitude_deg: 5.0,
+    };
+    FilterConfig::from_datasheet(&d)
+}
+
+/// The application: 20 Hz tick, SS-411s at 5 Hz, a 1 Hz star tracker, the
+/// magnetometer every tick, WMM2025 on board, GPS − UTC 18 s.
+#[must_use]
+pub fn app_config() -> AppConfig {
+    AppConfig {
+        filter: filter_config(),
+        refs: ServiceConfig {
+            field: FieldModel::Wmm,
+            leap_s: 18.0,
+        },
+        tick_hz: board::TICK_HZ,
+        sun_every: 4,
+        sun_fitted: [true; 2],
+        star_every: 20,
+        mag_every: 1,
+        mag_noise_t: 1.25e-7,
+        star_lost_s: 10.0,
+        housekeeping_every: board::TICK_HZ,
+        imu_fault_limit: 20,
+        star_clock_offset_s: 0.0,
+    }
+}
+
+/// ADIS16405 set-up: 16-tap Bartlett filter, ±75 °/s, SMPL_PRD short base with Ns = 81
+/// (82 × 0.61035 ms = 50.05 ms: the 20 Hz tick — a low-power-mode setting, hence the
+/// 75 µs stall and the ≤ 300 kHz SCLK, see `board`), data ready on DIO1 active low, no
+/// host-side corrections until the ground uploads a magnetometer calibration.
+#[must_use]
+pub fn adis_setup() -> AdisSetup {
+    AdisSetup {
+        filter_taps_log2: 4,
+        range: GyroRange::Dps75,
+        gyro_cal: Calibration::default(),
+        mag_cal: Calibration::default(),
+        self_test: true,
+        sample_period: Some((TimeBase::Short, 81)),
+        data_ready: Some((DataReadyPin::Dio1, false)),
+    }
+}
