@@ -125,8 +125,18 @@ fn star_tracker_round_trip_in_both_wire_orders() {
         for i in 0..4 {
             assert!((f64::from(a.q_eci_to_body[i]) - q[i]).abs() < 1e-7);
         }
-        // An invalid solution reaches the driver and is refused there.
-        sol.borrow_mut().as_mut().unwrap().valid = false;
+        // The same result again is stale (its sequence number has not advanced).
+        assert!(matches!(
+            t.read_result(),
+            Err(sensor_drivers::Error::StaleResult { sequence: 1 })
+        ));
+        // A new image without a solution reaches the driver and is refused there.
+        {
+            let mut s = sol.borrow_mut();
+            let s = s.as_mut().unwrap();
+            s.valid = false;
+            s.sequence = 2;
+        }
         assert_eq!(t.read_result().unwrap().attitude, None);
     }
     // A driver configured for the other order than the device decodes a different
