@@ -14,6 +14,9 @@
 //! filter live on the stack, which `memory.x` puts in the core-coupled RAM (no DMA
 //! there, and none is needed).
 //!
+//! The reset cause and the last panic's location (kept in the RTC backup registers,
+//! `persist.rs`) go into every status packet.
+//!
 //! Built for the host this prints how to build it.
 #![cfg_attr(target_os = "none", no_std, no_main)]
 #![deny(unsafe_code)]
@@ -32,6 +35,8 @@ fn main() {
 
 #[cfg(target_os = "none")]
 mod config;
+#[cfg(target_os = "none")]
+mod persist;
 
 #[cfg(target_os = "none")]
 #[rtic::app(device = stm32f4xx_hal::pac, peripherals = true)]
@@ -40,10 +45,9 @@ mod app {
 
     use defmt_rtt as _;
     use embedded_hal_bus::spi::ExclusiveDevice;
-    use flight::app::{FlightApp, Hardware};
+    use flight::app::{BoardInfo, FlightApp, Hardware};
     use flight::ports::AdisImu;
     use heapless::spsc::{Consumer, Queue};
-    use panic_probe as _;
     use sensor_drivers::adis16405::Timing;
     use sensor_drivers::ss411::{Ss411, Ss411Config};
     use sensor_drivers::star_tracker::{StarTracker, StarTrackerConfig};
@@ -87,6 +91,7 @@ mod app {
         tc: Consumer<'static, u8>,
         tm: Tx<pac::USART1>,
         watchdog: IndependentWatchdog,
+        board_info: BoardInfo,
     }
 
     #[init(local = [
@@ -102,15 +107,30 @@ mod app {
         let mut core = ctx.core;
         // Why the last reset happened (RCC_CSR), then clear the flags.
         let csr = dp.RCC.csr().read();
-        defmt::info!(
-            "reset: watchdog {} software {} power-on {} pin {} brown-out {}",
+        let reset_cause = [
             csr.wdgrstf().bit_is_set(),
             csr.sftrstf().bit_is_set(),
             csr.porrstf().bit_is_set(),
             csr.padrstf().bit_is_set(),
-            csr.borrstf().bit_is_set()
-        );
+            csr.borrstf().bit_is_set(),
+            csr.lpwrrstf().bit_is_set(),
+            csr.wwdgrstf().bit_is_set(),
+        ]
+        .iter()
+        .enumerate()
+        .fold(0u8, |m, (i, &b)| m | (u8::from(b) << i));
         dp.RCC.csr().modify(|_, w| w.rmvf().set_bit());
+        // The backup registers: PWR clock on, backup-domain writes allowed.
+        dp.RCC.apb1enr().modify(|_, w| w.pwren().set_bit());
+        dp.PWR.cr().modify(|_, w| w.dbp().set_bit());
+        let (boots, panic_line, panic_file) = crate::persist::boot(dp.RTC);
+        let board_info = BoardInfo {
+            reset_cause,
+            boots,
+            panic_line,
+            panic_file,
+        };
+        defmt::info!("boot {}: {}", boots, board_info);
         let mut rcc = dp.RCC.freeze(
             Config::hse(board::HSE_HZ.Hz())
                 .sysclk(board::SYSCLK_HZ.Hz())
@@ -215,6 +235,7 @@ mod app {
                 tc: tc_c,
                 tm,
                 watchdog,
+                board_info,
             },
         )
     }
@@ -257,7 +278,10 @@ mod app {
         }
     }
 
-    #[idle(local = [imu_spi, imu_reset, nsp, gps, tc, tm, watchdog], shared = [tick, missed])]
+    #[idle(
+        local = [imu_spi, imu_reset, nsp, gps, tc, tm, watchdog, board_info],
+        shared = [tick, missed]
+    )]
     fn idle(mut ctx: idle::Context) -> ! {
         let _ = ctx.local.imu_reset;
         let bus = RefCell::new(ctx.local.nsp);
@@ -300,6 +324,7 @@ mod app {
                 defmt::Debug2Format(&e)
             ),
         };
+        app.set_board_info(*ctx.local.board_info);
         let mut time = BoardTime::default();
         let mut chunk = [0u8; 64];
         let mut ticks: u32 = 0;

@@ -118,6 +118,22 @@ pub struct Counters {
     pub tm_dropped: u32,
 }
 
+/// What the board knows of its own start: set once at boot
+/// ([`FlightApp::set_board_info`]) and sent in every status packet.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct BoardInfo {
+    /// Reset cause bits: 0 watchdog, 1 software, 2 power-on, 3 reset pin, 4 brown-out,
+    /// 5 low power, 6 window watchdog.
+    pub reset_cause: u8,
+    /// Boots counted in the board's backup registers.
+    pub boots: u32,
+    /// Line of the last panic, 0 when none was recorded.
+    pub panic_line: u32,
+    /// FNV-1a hash of the last panic's file path, 0 when none.
+    pub panic_file: u32,
+}
+
 /// What one tick did, for the board's timing and the simulator's metrics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TickSummary {
@@ -173,6 +189,7 @@ pub struct FlightApp<const H: usize = 32> {
     report: UpdateReport,
     offered: heapless::Vec<Measurement, 4>,
     pending_mag_cal: Option<([[f32; 3]; 3], [f32; 3])>,
+    board: BoardInfo,
 }
 
 impl<const H: usize> FlightApp<H> {
@@ -204,6 +221,7 @@ impl<const H: usize> FlightApp<H> {
             report: UpdateReport::default(),
             offered: heapless::Vec::new(),
             pending_mag_cal: None,
+            board: BoardInfo::default(),
         })
     }
 
@@ -264,6 +282,11 @@ impl<const H: usize> FlightApp<H> {
         self.filter.init(q_eci_to_body, bias_rad_s, t_us)
     }
 
+    /// What the board found at boot (reset cause, boot count, last panic).
+    pub fn set_board_info(&mut self, info: BoardInfo) {
+        self.board = info;
+    }
+
     /// Cycles or instructions the board measured for the last tick (sent in the
     /// health packet).
     pub fn set_last_tick_cycles(&mut self, n: u32) {
@@ -281,6 +304,7 @@ impl<const H: usize> FlightApp<H> {
             orbit_source: source,
             orbit_epoch_gps_s: epoch,
             counters: self.counters,
+            board: self.board,
         }
     }
 

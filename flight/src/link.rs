@@ -25,6 +25,8 @@
 //! | | | time known, orbit source | u8, u8 | 0/1; 0 none, 1 GPS, 2 uplink |
 //! | | | orbit epoch | f64 | GPS s of the fix or uplink in use |
 //! | | | counters: IMU faults, sun faults, sun invalid, star faults, star invalid, references unavailable, GPS fixes, GPS errors, commands accepted, rejected, filter inits, TM dropped | 12 × u32 | counts |
+//! | | | reset cause | u8 | bits: 0 watchdog, 1 software, 2 power-on, 3 reset pin, 4 brown-out, 5 low power, 6 window watchdog |
+//! | | | boots; last panic line; last panic file | 3 × u32 | count; line, FNV-1a hash of the file path (0 when none since the record was read) |
 //! | 0x1F0 | command verdict | command APID | u16 | |
 //! | | | command sequence count | u16 | |
 //! | | | verdict | u8 | 0 accepted, else [`Reject`] code |
@@ -48,7 +50,7 @@
 use arbitrary_int::{u11, u14};
 use spacepackets::{CcsdsPacketCreator, CcsdsPacketReader, ChecksumType, PacketType, SpHeader};
 
-use crate::app::Counters;
+use crate::app::{BoardInfo, Counters};
 use crate::refs::service::OrbitSource;
 
 /// Attitude telemetry APID.
@@ -701,9 +703,11 @@ pub struct Status {
     pub orbit_epoch_gps_s: f64,
     /// The application's counters.
     pub counters: Counters,
+    /// What the board reported at boot.
+    pub board: BoardInfo,
 }
 
-const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + 12 * 4;
+const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + 12 * 4 + 1 + 3 * 4;
 
 impl Status {
     fn counter_list(c: &Counters) -> [u32; 12] {
@@ -743,6 +747,11 @@ impl Status {
         for c in Self::counter_list(&self.counters) {
             p.bytes(&c.to_be_bytes());
         }
+        let b = &self.board;
+        p.bytes(&[b.reset_cause]);
+        for v in [b.boots, b.panic_line, b.panic_file] {
+            p.bytes(&v.to_be_bytes());
+        }
         out
     }
 
@@ -761,7 +770,18 @@ impl Status {
         for x in &mut c {
             *x = u32::from_be_bytes(g.take());
         }
+        let [reset_cause] = g.take();
+        let mut b = [0u32; 3];
+        for x in &mut b {
+            *x = u32::from_be_bytes(g.take());
+        }
         Some(Status {
+            board: BoardInfo {
+                reset_cause,
+                boots: b[0],
+                panic_line: b[1],
+                panic_file: b[2],
+            },
             mode: Mode::from_code(mode)?,
             mode_transitions,
             time_known: match time_known {

@@ -421,8 +421,15 @@ fn the_downlink_carries_every_packet_kind_each_second() {
         unreachable!()
     };
     assert_eq!(h.mode_transitions, r.app.status().mode_transitions);
-    // The status packet round-trips its own encoding.
+    // The status packet round-trips its own encoding, the board's boot record with it.
+    r.app.set_board_info(flight::app::BoardInfo {
+        reset_cause: 0b0000_0001,
+        boots: 17,
+        panic_line: 412,
+        panic_file: 0xDEAD_BEEF,
+    });
     let st = r.app.status();
+    assert_eq!(st.board.boots, 17);
     let p = st.payload();
     let mut buf = [0u8; MAX_FRAME];
     let n = link::frame_packet(
