@@ -139,6 +139,8 @@ mod app {
         );
         core.DCB.enable_trace();
         core.DWT.enable_cycle_counter();
+        // Keep the debug port (RTT, probe-rs) alive while `idle` sleeps in `wfi`.
+        dp.DBGMCU.cr().modify(|_, w| w.dbg_sleep().set_bit());
         let mut syscfg = dp.SYSCFG.constrain(&mut rcc);
         let mut exti = dp.EXTI;
         let gpioa = dp.GPIOA.split(&mut rcc);
@@ -330,7 +332,14 @@ mod app {
         let mut ticks: u32 = 0;
         loop {
             let Some(count) = ctx.shared.tick.lock(Option::take) else {
-                core::hint::spin_loop();
+                // Sleep until the next interrupt. The flag is checked again with
+                // interrupts masked: an edge between the check and `wfi` stays pending
+                // and wakes the core at once (the handler runs when the mask lifts).
+                cortex_m::interrupt::free(|_| {
+                    if ctx.shared.tick.lock(|t| t.is_none()) {
+                        cortex_m::asm::wfi();
+                    }
+                });
                 continue;
             };
             let now = time.extend(count);

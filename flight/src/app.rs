@@ -147,6 +147,16 @@ pub struct TickSummary {
     pub updated: bool,
 }
 
+/// The telemetry packet kinds, each with its own sequence count.
+#[derive(Clone, Copy)]
+enum Tm {
+    Attitude = 0,
+    Sensors = 1,
+    Health = 2,
+    Status = 3,
+    Verdict = 4,
+}
+
 /// The sensors, as the application's ports.
 #[derive(Debug)]
 pub struct Hardware<I, S1, S2, T> {
@@ -184,7 +194,9 @@ pub struct FlightApp<const H: usize = 32> {
     counters: Counters,
     gps: novatel::Decoder,
     uplink: Deframer,
-    seq: u16,
+    /// Packet sequence counts, one per APID (CCSDS 133.0-B): attitude, sensors,
+    /// health, status, verdict.
+    seq: [u16; 5],
     last_tick_cycles: u32,
     report: UpdateReport,
     offered: heapless::Vec<Measurement, 4>,
@@ -216,7 +228,7 @@ impl<const H: usize> FlightApp<H> {
             counters: Counters::default(),
             gps: novatel::Decoder::new(),
             uplink: Deframer::new(),
-            seq: 0,
+            seq: [0; 5],
             last_tick_cycles: 0,
             report: UpdateReport::default(),
             offered: heapless::Vec::new(),
@@ -578,50 +590,50 @@ impl<const H: usize> FlightApp<H> {
         }
     }
 
-    fn write_frame<W: Write>(&mut self, tm: &mut W, frame: Option<usize>, buf: &[u8]) {
-        self.seq = self.seq.wrapping_add(1) & 0x3FFF;
+    /// Write one framed packet, or count it dropped; step its APID's sequence count.
+    fn write_frame<W: Write>(&mut self, tm: &mut W, kind: Tm, frame: Option<usize>, buf: &[u8]) {
+        let s = &mut self.seq[kind as usize];
+        *s = s.wrapping_add(1) & 0x3FFF;
         let ok = frame.is_some_and(|n| tm.write_all(&buf[..n]).is_ok());
         if !ok {
             self.counters.tm_dropped = self.counters.tm_dropped.wrapping_add(1);
         }
     }
 
+    /// Frame and write a telemetry payload of packet kind `kind`.
+    fn send<W: Write>(&mut self, tm: &mut W, kind: Tm, payload: &[u8]) {
+        let mut buf = [0u8; MAX_FRAME];
+        let apid = match kind {
+            Tm::Attitude => link::APID_ATTITUDE,
+            Tm::Sensors => link::APID_SENSORS,
+            Tm::Health => link::APID_HEALTH,
+            Tm::Status => APID_APP,
+            Tm::Verdict => link::APID_VERDICT,
+        };
+        let n = link::frame_packet(
+            spacepackets::PacketType::Tm,
+            apid,
+            self.seq[kind as usize],
+            payload,
+            &mut buf,
+        );
+        self.write_frame(tm, kind, n, &buf);
+    }
+
     /// Step 4: telemetry.
     fn emit<W: Write>(&mut self, now_us: u64, tm: &mut W) {
         let mut buf = [0u8; MAX_FRAME];
         let at = self.attitude_tm(now_us);
-        let n = link::frame_attitude(&at, self.seq, &mut buf);
-        self.write_frame(tm, n, &buf);
+        let n = link::frame_attitude(&at, self.seq[Tm::Attitude as usize], &mut buf);
+        self.write_frame(tm, Tm::Attitude, n, &buf);
         let hk = self.cfg.housekeeping_every;
         if hk > 0 && self.tick.is_multiple_of(u32::from(hk)) {
             let h: Health = *self.filter.health();
-            let p = link::sensors_payload(&h);
-            let n = link::frame_packet(
-                spacepackets::PacketType::Tm,
-                link::APID_SENSORS,
-                self.seq,
-                &p,
-                &mut buf,
-            );
-            self.write_frame(tm, n, &buf);
+            self.send(tm, Tm::Sensors, &link::sensors_payload(&h));
             let p = link::health_payload(&h, self.transitions, self.last_tick_cycles);
-            let n = link::frame_packet(
-                spacepackets::PacketType::Tm,
-                link::APID_HEALTH,
-                self.seq,
-                &p,
-                &mut buf,
-            );
-            self.write_frame(tm, n, &buf);
+            self.send(tm, Tm::Health, &p);
             let p = self.status().payload();
-            let n = link::frame_packet(
-                spacepackets::PacketType::Tm,
-                APID_APP,
-                self.seq,
-                &p,
-                &mut buf,
-            );
-            self.write_frame(tm, n, &buf);
+            self.send(tm, Tm::Status, &p);
         }
     }
 
@@ -693,8 +705,8 @@ impl<const H: usize> FlightApp<H> {
                 self.counters.commands_rejected = self.counters.commands_rejected.wrapping_add(1);
             }
             let mut buf = [0u8; MAX_FRAME];
-            let n = link::frame_verdict(&r, self.seq, &mut buf);
-            self.write_frame(tm, n, &buf);
+            let n = link::frame_verdict(&r, self.seq[Tm::Verdict as usize], &mut buf);
+            self.write_frame(tm, Tm::Verdict, n, &buf);
         }
     }
 

@@ -5,7 +5,7 @@
 //! Payload fields are big-endian (network order, as the CCSDS header). Frames are the
 //! ECI-to-body attitude convention of SPEC §2: quaternions scalar last.
 //!
-//! ## Telemetry (packet type TM, unsegmented, no secondary header)
+//! ## Telemetry (packet type TM, unsegmented, no secondary header, a sequence count per APID)
 //!
 //! | APID | packet | field | type | units |
 //! |---|---|---|---|---|

@@ -127,6 +127,7 @@ struct Rig {
     mag_cal: MagCal,
     k: u64,
     ground: Vec<Telemetry>,
+    seqs: Vec<(u16, Telemetry)>,
     deframer: Deframer,
     seq: u16,
 }
@@ -161,6 +162,7 @@ impl Rig {
             mag_cal,
             k: 0,
             ground: Vec::new(),
+            seqs: Vec::new(),
             deframer: Deframer::new(),
             seq: 0,
         }
@@ -173,8 +175,9 @@ impl Rig {
     fn take(&mut self, bytes: &[u8]) {
         for &b in bytes {
             if let Some(r) = self.deframer.push(b) {
-                let (_, tm) = parse_telemetry(r.expect("framing")).expect("packet");
+                let (seq, tm) = parse_telemetry(r.expect("framing")).expect("packet");
                 self.ground.push(tm);
+                self.seqs.push((seq, tm));
             }
         }
     }
@@ -403,6 +406,19 @@ fn the_downlink_carries_every_packet_kind_each_second() {
     assert_eq!(count(|t| matches!(t, Telemetry::Status(_))), 5);
     assert_eq!(count(|t| matches!(t, Telemetry::Health(_))), 5);
     assert_eq!(count(|t| matches!(t, Telemetry::Sensors(_))), 5);
+    // Each APID counts its own packets (CCSDS 133.0-B), so the ground can see a gap.
+    let seqs = |f: fn(&Telemetry) -> bool| -> Vec<u16> {
+        r.seqs
+            .iter()
+            .filter(|(_, t)| f(t))
+            .map(|(s, _)| *s)
+            .collect()
+    };
+    assert_eq!(
+        seqs(|t| matches!(t, Telemetry::Attitude(_))),
+        (0..100).collect::<Vec<u16>>()
+    );
+    assert_eq!(seqs(|t| matches!(t, Telemetry::Status(_))), [0, 1, 2, 3, 4]);
     let Some(Telemetry::Sensors(s)) = r
         .ground
         .iter()

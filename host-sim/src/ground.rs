@@ -28,6 +28,9 @@ pub struct Ground {
     pub errors: u64,
     /// Attitude packets received.
     pub attitude_packets: u64,
+    /// Packets missing from the sequence counts (each APID counts its own).
+    pub lost: u64,
+    last_seq: [Option<u16>; 5],
     seq: u16,
 }
 
@@ -47,8 +50,19 @@ impl Ground {
                 Some(Err(e)) => Err(e),
             };
             match decoded {
-                Ok((_, tm)) => {
+                Ok((seq, tm)) => {
                     self.frames += 1;
+                    let kind = match tm {
+                        Telemetry::Attitude(_) => 0,
+                        Telemetry::Sensors(_) => 1,
+                        Telemetry::Health(_) => 2,
+                        Telemetry::Status(_) => 3,
+                        Telemetry::Verdict { .. } => 4,
+                    };
+                    if let Some(prev) = self.last_seq[kind] {
+                        self.lost += u64::from(seq.wrapping_sub(prev).wrapping_sub(1) & 0x3FFF);
+                    }
+                    self.last_seq[kind] = Some(seq);
                     match tm {
                         Telemetry::Attitude(a) => {
                             self.previous_attitude = self.attitude.replace(a);

@@ -116,6 +116,8 @@ pub struct Summary {
     pub telemetry_frames: u64,
     /// Telemetry frames the ground could not decode.
     pub telemetry_errors: u64,
+    /// Telemetry packets missing from the per-APID sequence counts.
+    pub telemetry_lost: u64,
     /// Wall time of the closed loop, s.
     pub wall_s: f64,
     /// Simulated seconds per wall second.

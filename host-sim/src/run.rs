@@ -261,6 +261,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         mode_transitions: ground.status.map_or(0, |s| s.mode_transitions),
         telemetry_frames: ground.frames,
         telemetry_errors: ground.errors,
+        telemetry_lost: ground.lost,
         wall_s: wall,
         speed_factor: n_steps as f64 * dt / wall,
     };

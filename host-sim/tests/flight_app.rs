@@ -183,6 +183,7 @@ fn estimate_csv_is_what_came_down_the_link() {
     sc.duration_s = Some(30.0);
     let (r, logs) = fly_logged(&sc, 1);
     assert_eq!(r.summary.telemetry_errors, 0);
+    assert_eq!(r.summary.telemetry_lost, 0);
     // One attitude packet a tick and four housekeeping packets (sensors, health,
     // status, and the set-time verdict) once a second.
     let ticks = (30.0 / sc.step_s) as u64 + 1;

@@ -152,22 +152,19 @@ pub(crate) fn build_lib_for_size(target: &str, krate: &str) -> Result<PathBuf, S
 
 /// Release build of `firmware-stm32` for the flight target; returns the ELF's path.
 fn build_firmware() -> Result<PathBuf, String> {
-    run(Command::new("cargo").args([
-        "build",
-        "--quiet",
-        "--release",
-        "-p",
-        "firmware-stm32",
-        "--target",
-        "thumbv7em-none-eabihf",
-    ]))?;
-    Ok(root().join("target/thumbv7em-none-eabihf/release/firmware-stm32"))
+    build_firmware_target(None)
 }
 
 /// Release build of the fixed-input timing program (`firmware-stm32`'s example, the one
 /// that runs under QEMU: the flight binary waits for a PLL that QEMU's RCC never locks).
 fn build_fixed_input() -> Result<PathBuf, String> {
-    run(Command::new("cargo").args([
+    build_firmware_target(Some("fixed_input"))
+}
+
+/// Release build of the firmware binary, or of one of its examples; the ELF's path.
+fn build_firmware_target(example: Option<&str>) -> Result<PathBuf, String> {
+    let mut cmd = Command::new("cargo");
+    cmd.args([
         "build",
         "--quiet",
         "--release",
@@ -175,10 +172,18 @@ fn build_fixed_input() -> Result<PathBuf, String> {
         "firmware-stm32",
         "--target",
         "thumbv7em-none-eabihf",
-        "--example",
-        "fixed_input",
-    ]))?;
-    Ok(root().join("target/thumbv7em-none-eabihf/release/examples/fixed_input"))
+    ]);
+    let dir = root().join("target/thumbv7em-none-eabihf/release");
+    match example {
+        Some(e) => {
+            run(cmd.args(["--example", e]))?;
+            Ok(dir.join("examples").join(e))
+        }
+        None => {
+            run(&mut cmd)?;
+            Ok(dir.join("firmware-stm32"))
+        }
+    }
 }
 
 fn qemu() -> Result<(), String> {
