@@ -137,6 +137,14 @@ fn print_table(s: &Summary) {
         s.gated.mag
     );
     println!(
+        "telemetry: {} packets decoded, {} refused, {} lost; filter running from {:.2} s, {} mode changes",
+        s.telemetry_frames,
+        s.telemetry_errors,
+        s.telemetry_lost,
+        s.initialised_at_s,
+        s.mode_transitions
+    );
+    println!(
         "wall {:.2} s, speed factor {:.0}× real time",
         s.wall_s, s.speed_factor
     );
