@@ -11,13 +11,15 @@ use flight::refs::service::ServiceConfig;
 use sensor_drivers::adis16405::{Calibration, GyroRange, Timing};
 use sensor_drivers::ss411::{Ss411, Ss411Config};
 use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConfig};
+use sensor_drivers::uart::SharedUart;
+use std::cell::RefCell;
 
 use crate::field::FieldModel;
 use crate::math::{M3, V3, dcm_to_q, r1, r2, r3};
 use crate::record::{NoDelay, SimError};
 use crate::scenario::Scenario;
 use crate::wire::adis::AdisDevice;
-use crate::wire::nsp::NspUart;
+use crate::wire::nsp::{NspBus, NspUart};
 use crate::wire::ss411::Ss411Device;
 use crate::wire::star::StarDevice;
 
@@ -26,12 +28,25 @@ use crate::wire::star::StarDevice;
 pub type SimApp = FlightApp<64>;
 /// The IMU port on the simulated ADIS16405.
 pub type SimImu = AdisImu<AdisDevice, NoDelay>;
+/// The NSP bus: both SS-411s and the star tracker on one simulated RS-485 pair, as on
+/// the board.
+pub type SimBus = RefCell<NspUart<NspBus>>;
+/// A handle on the NSP bus for one driver.
+pub type BusHandle<'a> = SharedUart<'a, NspUart<NspBus>>;
 /// A sun-sensor port on a simulated SS-411.
-pub type SimSun = Ss411<NspUart<Ss411Device>, NoDelay>;
+pub type SimSun<'a> = Ss411<BusHandle<'a>, NoDelay>;
 /// The star-tracker port on the simulated tracker.
-pub type SimStar = StarTracker<NspUart<StarDevice>, NoDelay>;
+pub type SimStar<'a> = StarTracker<BusHandle<'a>, NoDelay>;
 /// The spacecraft's sensors.
-pub type SimHardware = Hardware<SimImu, SimSun, SimSun, SimStar>;
+pub type SimHardware<'a> = Hardware<SimImu, SimSun<'a>, SimSun<'a>, SimStar<'a>>;
+
+/// The NSP bus with its three devices.
+pub fn nsp_bus(suns: [Ss411Device; 2], star: StarDevice) -> SimBus {
+    let [a, b] = suns;
+    RefCell::new(NspUart::new(NspBus {
+        devices: vec![Box::new(a), Box::new(b), Box::new(star)],
+    }))
+}
 
 fn rows(m: &M3) -> [[f32; 3]; 3] {
     core::array::from_fn(|i| core::array::from_fn(|j| m[(i, j)] as f32))
@@ -159,25 +174,25 @@ pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
     }
 }
 
-/// The drivers on the devices, as the application's hardware.
-pub fn hardware(
+/// The drivers on the devices, as the application's hardware: the IMU on its SPI
+/// device, the sun sensors (0x39, 0x3A) and the star tracker (0x0E) sharing `bus`.
+pub fn hardware<'a>(
     sc: &Scenario,
     imu: AdisDevice,
-    suns: [Ss411Device; 2],
-    star: StarDevice,
+    bus: &'a SimBus,
     setup: AdisSetup,
-) -> SimHardware {
-    let [s1, s2] = suns.map(|dev| {
+) -> SimHardware<'a> {
+    let [s1, s2] = [0x39u8, 0x3A].map(|address| {
         let cfg = Ss411Config {
-            address: dev.address,
+            address,
             fov_half_angle_deg: sc.sun_sensors.fov_deg as f32,
             ..Ss411Config::default()
         };
-        Ss411::new(NspUart::new(dev), NoDelay, cfg)
+        Ss411::new(SharedUart::new(bus), NoDelay, cfg)
     });
     let q_mount = dcm_to_q(&star_mount(sc));
     let tracker = StarTracker::new(
-        NspUart::new(star),
+        SharedUart::new(bus),
         NoDelay,
         StarTrackerConfig {
             order: if sc.star_tracker.scalar_first {

@@ -64,7 +64,8 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     let n_steps = (duration / dt).round() as usize;
     let (mut inst, devices) = Instruments::new(sc, seed, &world);
     let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
-    let mut hw = onboard::hardware(sc, devices.imu, devices.suns, devices.star, setup);
+    let bus = onboard::nsp_bus(devices.suns, devices.star);
+    let mut hw = onboard::hardware(sc, devices.imu, &bus, setup);
     let mut app = onboard::app(sc)?;
     let mut ground = Ground::new();
     let mut downlink: Vec<u8> = Vec::with_capacity(1024);

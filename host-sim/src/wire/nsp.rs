@@ -62,6 +62,8 @@ pub fn push_frame(out: &mut VecDeque<u8>, dest: u8, src: u8, mcf: u8, data: &[u8
 /// A request as the device received it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Request {
+    /// Destination (the device) address.
+    pub dest: u8,
     /// Source (the host) address.
     pub src: u8,
     /// MCF.
@@ -71,11 +73,41 @@ pub struct Request {
 }
 
 /// What an NSP device does with a request for it: `Some((ack, data))` to reply.
-pub trait Responder {
+pub trait Responder: std::fmt::Debug {
     /// The device's address.
     fn address(&self) -> u8;
+    /// Whether a frame to `addr` is for this device (or one of the devices behind it).
+    fn answers(&self, addr: u8) -> bool {
+        addr == self.address()
+    }
     /// Handle one request.
     fn respond(&mut self, req: &Request) -> Option<(bool, Vec<u8>)>;
+}
+
+/// Several NSP devices on one multi-drop bus (the board's RS-485 pair): a frame goes to
+/// the device it is addressed to; the others stay silent.
+#[derive(Debug, Default)]
+pub struct NspBus {
+    /// The devices.
+    pub devices: Vec<Box<dyn Responder>>,
+}
+
+impl Responder for NspBus {
+    /// The first device's address (a bus has no address of its own).
+    fn address(&self) -> u8 {
+        self.devices.first().map_or(0, |d| d.address())
+    }
+
+    fn answers(&self, addr: u8) -> bool {
+        self.devices.iter().any(|d| d.address() == addr)
+    }
+
+    fn respond(&mut self, req: &Request) -> Option<(bool, Vec<u8>)> {
+        self.devices
+            .iter_mut()
+            .find(|d| d.address() == req.dest)?
+            .respond(req)
+    }
 }
 
 /// A UART with one NSP device on the far end.
@@ -144,10 +176,11 @@ impl<R: Responder> NspUart<R> {
             self.bad_frames += 1;
             return;
         }
-        if f[0] != self.device.address() {
+        if !self.device.answers(f[0]) {
             return;
         }
         let req = Request {
+            dest: f[0],
             src: f[1],
             mcf: f[2],
             data: f[3..f.len() - 2].to_vec(),
@@ -157,7 +190,7 @@ impl<R: Responder> NspUart<R> {
         }
         if let Some((ack, data)) = self.device.respond(&req) {
             let mcf = (req.mcf & 0x1F) | if ack { MCF_ACK } else { 0 };
-            push_frame(&mut self.rx, req.src, self.device.address(), mcf, &data);
+            push_frame(&mut self.rx, req.src, req.dest, mcf, &data);
         }
     }
 }
@@ -203,5 +236,55 @@ mod tests {
     fn crc_catalogue_values() {
         assert_eq!(crc(b"123456789"), 0x6F91);
         assert_eq!(crc(&[0x39, 0x11, 0x80]), 0x2BC2);
+    }
+
+    /// A device that answers every poll with its own address.
+    #[derive(Debug)]
+    struct Echo(u8);
+
+    impl Responder for Echo {
+        fn address(&self) -> u8 {
+            self.0
+        }
+        fn respond(&mut self, _req: &Request) -> Option<(bool, Vec<u8>)> {
+            Some((true, vec![self.0]))
+        }
+    }
+
+    fn replies(uart: &mut NspUart<NspBus>) -> Vec<Vec<u8>> {
+        // Frames between delimiters, unescaped (the test payloads need no escapes).
+        let bytes: Vec<u8> = uart.rx.drain(..).collect();
+        bytes
+            .split(|&b| b == FEND)
+            .filter(|f| !f.is_empty())
+            .map(<[u8]>::to_vec)
+            .collect()
+    }
+
+    #[test]
+    fn a_bus_routes_each_frame_to_its_device_alone() {
+        let mut uart = NspUart::new(NspBus {
+            devices: vec![
+                Box::new(Echo(0x39)),
+                Box::new(Echo(0x3A)),
+                Box::new(Echo(0x0E)),
+            ],
+        });
+        for dest in [0x3A, 0x0E, 0x39, 0x44] {
+            let mut f = VecDeque::new();
+            push_frame(&mut f, dest, 0x11, MCF_POLL | 0x07, &[0]);
+            let bytes: Vec<u8> = f.into_iter().collect();
+            embedded_io::Write::write_all(&mut uart, &bytes).unwrap();
+            let r = replies(&mut uart);
+            if dest == 0x44 {
+                assert!(r.is_empty(), "nobody at 0x44 answers");
+                continue;
+            }
+            // One reply, from the device addressed, to the host, carrying its address.
+            assert_eq!(r.len(), 1);
+            let f = &r[0];
+            assert_eq!((f[0], f[1], f[3]), (0x11, dest, dest));
+            assert_eq!(crc(f), 0);
+        }
     }
 }
