@@ -406,34 +406,39 @@ impl<const H: usize> FlightApp<H> {
             // Refused gyro samples are counted in the filter's health.
             summary.propagated = self.filter.propagate(reading.gyro_rad_s, now_us).is_ok();
         }
-        self.poll(now_us, hw);
-        let mut mag = None;
-        if self.cfg.mag_every > 0 && self.tick.is_multiple_of(u32::from(self.cfg.mag_every)) {
-            match self.refs_at(now_us) {
-                Some(r) => {
-                    let b = [
-                        r.mag_eci_t[0] as f32,
-                        r.mag_eci_t[1] as f32,
-                        r.mag_eci_t[2] as f32,
-                    ];
-                    let bn = libm::sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-                    mag = Some(VectorMeasurement {
-                        slot: SLOT_MAG,
-                        dir_sensor: reading.mag_t,
-                        ref_eci: b,
-                        t_us: now_us,
-                        sigma_rad: (bn > 0.0).then(|| self.cfg.mag_noise_t / bn),
-                    });
-                }
-                None => self.count_no_refs(),
+        let tick = self.tick;
+        let due = |n: u16| n > 0 && tick.is_multiple_of(u32::from(n));
+        let sun_due = due(self.cfg.sun_every) && self.cfg.sun_fitted.iter().any(|f| *f);
+        let mag_due = due(self.cfg.mag_every);
+        // The references at this tick's time, evaluated once for every sensor that needs
+        // them; a tick that needed them and had none is counted once.
+        let refs = if sun_due || mag_due {
+            let r = self.refs_at(now_us);
+            if r.is_none() {
+                self.counters.ref_unavailable = self.counters.ref_unavailable.wrapping_add(1);
             }
-        }
-        let star = if self.hold_coarse {
-            None
+            r
         } else {
-            self.pending_star.take()
+            None
         };
-        self.pending_star = None;
+        self.poll(now_us, hw, sun_due, refs);
+        let mag = refs.filter(|_| mag_due).map(|r| {
+            let b = [
+                r.mag_eci_t[0] as f32,
+                r.mag_eci_t[1] as f32,
+                r.mag_eci_t[2] as f32,
+            ];
+            let bn = libm::sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+            VectorMeasurement {
+                slot: SLOT_MAG,
+                dir_sensor: reading.mag_t,
+                ref_eci: b,
+                t_us: now_us,
+                sigma_rad: (bn > 0.0).then(|| self.cfg.mag_noise_t / bn),
+            }
+        });
+        // A solution taken while the star tracker is held out is dropped.
+        let star = self.pending_star.take().filter(|_| !self.hold_coarse);
         if running {
             // At most two sun readings, the magnetometer and the star tracker: the
             // set's capacity.
@@ -496,23 +501,16 @@ impl<const H: usize> FlightApp<H> {
         summary
     }
 
-    fn count_no_refs(&mut self) {
-        self.counters.ref_unavailable = self.counters.ref_unavailable.wrapping_add(1);
-    }
-
-    /// Step 2: the scheduled sensor exchanges.
+    /// Step 2: the scheduled sensor exchanges; the sun sensors when `sun_due`, their
+    /// readings paired with `refs`, this tick's references.
     fn poll<I, S1: SunSensor, S2: SunSensor, T: StarCamera>(
         &mut self,
         now_us: u64,
         hw: &mut Hardware<I, S1, S2, T>,
+        sun_due: bool,
+        refs: Option<Refs>,
     ) {
-        let tick = self.tick;
-        let every = |n: u16| n > 0 && tick.is_multiple_of(u32::from(n));
-        if every(self.cfg.sun_every) && self.cfg.sun_fitted.iter().any(|f| *f) {
-            let refs = self.refs_at(now_us);
-            if refs.is_none() {
-                self.count_no_refs();
-            }
+        if sun_due {
             for i in 0..2 {
                 if !self.cfg.sun_fitted[i] {
                     continue;
