@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -112,18 +112,6 @@ pub fn record_inputs() -> Result<(), String> {
     Ok(())
 }
 
-fn tool(name: &str) -> Result<PathBuf, String> {
-    let p = llvm_size()?.with_file_name(name);
-    if p.exists() {
-        Ok(p)
-    } else {
-        Err(format!(
-            "{} not found: add the llvm-tools component",
-            p.display()
-        ))
-    }
-}
-
 fn missing_qemu() -> String {
     "qemu-system-arm not found: apt-get install qemu-system-arm (QEMU ≥ 7.2, for the netduinoplus2 board)".into()
 }
@@ -209,7 +197,7 @@ fn monitor(s: &mut UnixStream, cmd: &str) -> Result<String, String> {
 
 /// Deepest stack of the probe's steps, bytes.
 fn stack_probe(elf: &Path, tag: &str) -> Result<u64, String> {
-    let nm = tool("llvm-nm")?;
+    let nm = crate::llvm_tool("llvm-nm")?;
     let sp_addr = symbol(&nm, elf, "PROBE_SP")?;
     let done_addr = symbol(&nm, elf, "PROBE_DONE")?;
     let dir = root().join("target/bench");

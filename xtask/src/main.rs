@@ -63,12 +63,19 @@ pub(crate) fn run(cmd: &mut Command) -> Result<String, String> {
 }
 
 pub(crate) fn llvm_size() -> Result<PathBuf, String> {
+    llvm_tool("llvm-size")
+}
+
+/// A tool of the `llvm-tools` component (`llvm-size`, `llvm-nm`) in the host
+/// toolchain's sysroot.
+pub(crate) fn llvm_tool(name: &str) -> Result<PathBuf, String> {
     let sysroot = run(Command::new("rustc").args(["--print", "sysroot"]))?;
     let host = run(Command::new("rustc").args(["--print", "host-tuple"]))?;
     let p = Path::new(sysroot.trim())
         .join("lib/rustlib")
         .join(host.trim())
-        .join("bin/llvm-size");
+        .join("bin")
+        .join(name);
     if p.exists() {
         Ok(p)
     } else {
