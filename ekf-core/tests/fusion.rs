@@ -5,13 +5,12 @@
 mod common;
 
 use common::truth::{self, Truth, TruthConfig};
-use common::{M3, V3, chi2_mean_band, nees, q32, q64, skew, start_from_p0, us, v32};
+use common::{LateStars, M3, V3, chi2_mean_band, nees, q32, q64, skew, start_from_p0, us, v32};
 use ekf_core::{
     FilterConfig, FilterError, Measurement, Mekf, Outcome, RecoveryCause, StarMeasurement,
     UpdateReport, VectorMeasurement,
 };
 use nalgebra::{Matrix3x6, Matrix6};
-use std::collections::VecDeque;
 
 #[test]
 fn nees_with_late_star_solutions_is_inside_its_band() {
@@ -37,22 +36,12 @@ fn nees_with_late_star_solutions_is_inside_its_band() {
             sig_att,
             sig_bias,
         );
-        let mut pending: VecDeque<(usize, StarMeasurement)> = VecDeque::new();
+        let mut stars = LateStars::new(20, 6);
         let mut report = UpdateReport::default();
         for k in 1..=(AT_S / tc.dt).round() as usize {
             let s = truth.step();
             f.propagate(v32(&s.gyro), us(s.t)).unwrap();
-            if k % 20 == 0 {
-                pending.push_back((
-                    k + 6,
-                    StarMeasurement {
-                        q_eci_to_tracker: q32(&s.star),
-                        t_us: us(s.t),
-                    },
-                ));
-            }
-            while pending.front().is_some_and(|(due, _)| *due == k) {
-                let (_, m) = pending.pop_front().unwrap();
+            for m in stars.step(k, &s) {
                 f.update_into(&[Measurement::Star(m)], &mut report).unwrap();
                 let st = report.statuses()[0];
                 assert!((st.age_s - 0.3).abs() < 1e-6);

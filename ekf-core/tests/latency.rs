@@ -4,11 +4,10 @@
 mod common;
 
 use common::truth::{self, Truth, TruthConfig};
-use common::{V3, att_error, q32, q64, us, v32};
+use common::{LateStars, V3, att_error, q32, q64, us, v32};
 use ekf_core::{
     FilterConfig, FilterError, Measurement, Mekf, Outcome, StarMeasurement, VectorMeasurement,
 };
-use std::collections::VecDeque;
 
 fn slew(_t: f64) -> V3 {
     V3::new(0.6, -0.8, 0.0) * 2f64.to_radians()
@@ -27,22 +26,12 @@ fn run(delay_steps: usize, tagged: bool) -> f64 {
     cfg.initial_sigma.bias_rad_s = 1e-3;
     let mut f = Mekf::new(cfg).unwrap();
     f.init(q32(&truth.q()), v32(&tc.bias0), 0).unwrap();
-    let mut pending: VecDeque<(usize, StarMeasurement)> = VecDeque::new();
+    let mut stars = LateStars::new(20, delay_steps);
     let (mut sum, mut n) = (0.0, 0);
     for k in 1..=6000 {
         let s = truth.step();
         f.propagate(v32(&s.gyro), us(s.t)).unwrap();
-        if k % 20 == 0 {
-            pending.push_back((
-                k + delay_steps,
-                StarMeasurement {
-                    q_eci_to_tracker: q32(&s.star),
-                    t_us: us(s.t),
-                },
-            ));
-        }
-        while pending.front().is_some_and(|(due, _)| *due == k) {
-            let (_, mut m) = pending.pop_front().unwrap();
+        for mut m in stars.step(k, &s) {
             if !tagged {
                 m.t_us = us(s.t);
             }
@@ -191,22 +180,12 @@ fn late_solutions_teach_the_bias_too() {
     let mut truth = Truth::new(tc.clone(), 8);
     let mut f = Mekf::new(FilterConfig::thesis_default()).unwrap();
     f.init(q32(&truth.q()), [0.0; 3], 0).unwrap();
-    let mut pending: VecDeque<(usize, StarMeasurement)> = VecDeque::new();
+    let mut stars = LateStars::new(20, 6);
     let (mut inside, mut n) = (0, 0);
     for k in 1..=12_000 {
         let s = truth.step();
         f.propagate(v32(&s.gyro), us(s.t)).unwrap();
-        if k % 20 == 0 {
-            pending.push_back((
-                k + 6,
-                StarMeasurement {
-                    q_eci_to_tracker: q32(&s.star),
-                    t_us: us(s.t),
-                },
-            ));
-        }
-        while pending.front().is_some_and(|(due, _)| *due == k) {
-            let (_, m) = pending.pop_front().unwrap();
+        for m in stars.step(k, &s) {
             f.update(&[Measurement::Star(m)]).unwrap();
         }
         if s.t > 100.0 {

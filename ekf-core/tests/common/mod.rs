@@ -138,3 +138,43 @@ pub fn nees(f: &ekf_core::Mekf, s: &truth::Sample) -> f64 {
     let dx = nalgebra::Vector6::new(att.x, att.y, att.z, b.x, b.y, b.z);
     (dx.transpose() * p.try_inverse().unwrap() * dx)[(0, 0)]
 }
+
+/// Star-tracker solutions of a truth run, imaged every `every` steps and delivered
+/// `late` steps after, tagged with the image time.
+pub struct LateStars {
+    every: usize,
+    late: usize,
+    pending: std::collections::VecDeque<(usize, ekf_core::StarMeasurement)>,
+}
+
+impl LateStars {
+    /// Images every `every` steps, each delivered `late` steps after it is taken.
+    pub fn new(every: usize, late: usize) -> LateStars {
+        LateStars {
+            every,
+            late,
+            pending: std::collections::VecDeque::new(),
+        }
+    }
+
+    /// Step `k` with its truth sample: take an image if one is due, and return the
+    /// solutions delivered at this step.
+    pub fn step(&mut self, k: usize, s: &truth::Sample) -> Vec<ekf_core::StarMeasurement> {
+        if k.is_multiple_of(self.every) {
+            self.pending.push_back((
+                k + self.late,
+                ekf_core::StarMeasurement {
+                    q_eci_to_tracker: q32(&s.star),
+                    t_us: us(s.t),
+                },
+            ));
+        }
+        let mut out = Vec::new();
+        while self.pending.front().is_some_and(|(due, _)| *due == k) {
+            if let Some((_, m)) = self.pending.pop_front() {
+                out.push(m);
+            }
+        }
+        out
+    }
+}
