@@ -28,6 +28,8 @@ pub struct Ground {
     pub errors: u64,
     /// Attitude packets received.
     pub attitude_packets: u64,
+    /// Status packets received.
+    pub status_packets: u64,
     /// Packets missing from the sequence counts (each APID counts its own).
     pub lost: u64,
     last_seq: [Option<u16>; 5],
@@ -68,7 +70,10 @@ impl Ground {
                             self.previous_attitude = self.attitude.replace(a);
                             self.attitude_packets += 1;
                         }
-                        Telemetry::Status(s) => self.status = Some(s),
+                        Telemetry::Status(s) => {
+                            self.status = Some(s);
+                            self.status_packets += 1;
+                        }
                         Telemetry::Sensors(s) => self.sensors = Some(s),
                         Telemetry::Health(h) => self.health = Some(h),
                         Telemetry::Verdict { apid, seq, code } => {

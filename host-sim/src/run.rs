@@ -112,7 +112,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
             app.gps_rx(now, &bytes);
         }
         let tick = app.tick(now, &mut hw, &mut downlink);
-        let seen = ground.frames;
+        let statuses = ground.status_packets;
         ground.receive(&downlink);
         downlink.clear();
         if let Some(l) = logs.as_mut()
@@ -122,7 +122,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
             l.modes.push((t, a.mode));
         }
         // A status packet came down on this tick.
-        let mut status = (ground.frames > seen + 1)
+        let status = (ground.status_packets > statuses)
             .then_some(ground.status)
             .flatten();
 
@@ -150,7 +150,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         if let Some(l) = logs.as_mut() {
             log_step(l, &inst, &world, &app, &ground);
         }
-        if let (Some(l), Some(s)) = (logs.as_mut(), status.take()) {
+        if let (Some(l), Some(s)) = (logs.as_mut(), status) {
             l.status.push((t, s));
         }
 
