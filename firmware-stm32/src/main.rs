@@ -175,11 +175,11 @@ mod app {
         }
 
         // The three UARTs, receive interrupts on.
-        let serial = |baud: u32| serial::config::Config::default().baudrate(baud.bps());
+        let uart_config = |baud: u32| serial::config::Config::default().baudrate(baud.bps());
         let (nsp_tx, mut nsp_rx) = Serial::new(
             dp.USART2,
             (gpioa.pa2, gpioa.pa3),
-            serial(board::NSP_BAUD),
+            uart_config(board::NSP_BAUD),
             &mut rcc,
         )
         .unwrap_or_else(|_| panic!("USART2 configuration"))
@@ -187,7 +187,7 @@ mod app {
         let (_gps_tx, mut gps_rx) = Serial::new(
             dp.USART3,
             (gpiob.pb10, gpiob.pb11),
-            serial(board::GPS_BAUD),
+            uart_config(board::GPS_BAUD),
             &mut rcc,
         )
         .unwrap_or_else(|_| panic!("USART3 configuration"))
@@ -195,7 +195,7 @@ mod app {
         let (tm, mut tc_rx) = Serial::new(
             dp.USART1,
             (gpioa.pa9, gpioa.pa10),
-            serial(board::TM_BAUD),
+            uart_config(board::TM_BAUD),
             &mut rcc,
         )
         .unwrap_or_else(|_| panic!("USART1 configuration"))
