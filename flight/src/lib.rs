@@ -20,5 +20,6 @@
 
 pub mod app;
 pub mod link;
+pub mod pil;
 pub mod ports;
 pub mod refs;

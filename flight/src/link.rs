@@ -412,7 +412,7 @@ type CrcTable = crc::Table<1>;
 /// slice-by-16 table with the `fast-crc` feature (the simulator's).
 static CRC16: crc::Crc<u16, CrcTable> = crc::Crc::<u16, CrcTable>::new(&crc::CRC_16_IBM_3740);
 
-fn crc16(data: &[u8]) -> u16 {
+pub(crate) fn crc16(data: &[u8]) -> u16 {
     CRC16.checksum(data)
 }
 
