@@ -1,5 +1,6 @@
 //! Link arguments for the bare-metal build; nothing for the host build. The flight
-//! binary puts its stack in CCM RAM and links defmt; the fixed-input example keeps the
+//! binary puts its stack in CCM RAM and links defmt (the PIL binary links defmt, stack
+//! in SRAM); the fixed-input example keeps the
 //! default stack in SRAM (it runs under QEMU) and prints over semihosting.
 
 use std::{env, fs, path::PathBuf};
@@ -16,7 +17,9 @@ fn main() {
     fs::copy("stack_ccm.x", out.join("stack_ccm.x")).expect("stack_ccm.x is readable");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rustc-link-arg-bins=-Tlink.x");
-    println!("cargo:rustc-link-arg-bins=-Tstack_ccm.x");
+    // The flight binary only: QEMU's netduinoplus2 has no CCM RAM, so the
+    // processor-in-the-loop build keeps its stack in SRAM.
+    println!("cargo:rustc-link-arg-bin=firmware-stm32=-Tstack_ccm.x");
     println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
     println!("cargo:rustc-link-arg-examples=-Tlink.x");
 }

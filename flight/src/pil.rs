@@ -9,8 +9,9 @@
 //!
 //! | kind | direction | payload |
 //! |---|---|---|
+//! | [`Kind::Hello`] | board → host | the ports are up: u32 timer ticks for 2 000 002 instructions (the calibration) |
 //! | [`Kind::Config`] | host → board | the flight configuration ([`PilConfig`]) |
-//! | [`Kind::Ready`] | board → host | the application accepted it: u32 instructions per 10⁶ timer ticks (calibration) |
+//! | [`Kind::Ready`] | board → host | the application accepted it (no payload) |
 //! | [`Kind::Refused`] | board → host | it did not: u8 reason |
 //! | [`Kind::Tick`] | host → board | what the IMU's data-ready line would raise: u64 board time µs, u16 command bytes sent on the command port before it, then the GPS receiver's bytes since the last tick |
 //! | [`Kind::Spi`] | board → host | one SPI transaction of the IMU's `SpiDevice`: per operation a kind byte (0 read, 1 write, 2 transfer, 3 transfer in place, 4 delay) and a u16 length (ns as u32 for a delay), then the bytes sent |
@@ -22,8 +23,8 @@
 //! does not depend on either side's speed.
 
 use ekf_core::{
-    FilterConfig, GyroNoise, InitialSigma, MAX_SET, MAX_VECTOR_SENSORS, Measurement,
-    SensorId, StarMeasurement, StarTrackerConfig, VectorMeasurement, VectorSensorConfig,
+    FilterConfig, GyroNoise, InitialSigma, MAX_SET, MAX_VECTOR_SENSORS, Measurement, SensorId,
+    StarMeasurement, StarTrackerConfig, VectorMeasurement, VectorSensorConfig,
 };
 use embedded_hal::spi::{ErrorKind, ErrorType, Operation, SpiDevice};
 use sensor_drivers::adis16405::{Calibration, DataReadyPin, GyroRange, TimeBase};
@@ -60,6 +61,8 @@ pub enum Kind {
     Init = 7,
     /// Board → host: the tick is over.
     Done = 8,
+    /// Board → host: up, waiting for the configuration.
+    Hello = 9,
 }
 
 impl Kind {
@@ -75,6 +78,7 @@ impl Kind {
             6 => Kind::SpiReply,
             7 => Kind::Init,
             8 => Kind::Done,
+            9 => Kind::Hello,
             _ => return None,
         })
     }
@@ -962,7 +966,10 @@ mod tests {
         stream.extend_from_slice(&out[..n]);
         let got = read_all(&stream);
         assert_eq!(got.len(), 2, "{got:?}");
-        assert!(got.iter().all(|(k, p)| *k == Kind::Tick && p == &[1, 2, 3, SYNC, 5]));
+        assert!(
+            got.iter()
+                .all(|(k, p)| *k == Kind::Tick && p == &[1, 2, 3, SYNC, 5])
+        );
     }
 
     #[test]

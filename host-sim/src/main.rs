@@ -41,6 +41,38 @@ enum Command {
         #[arg(long)]
         plots: bool,
     },
+    /// Processor in the loop: fly a scenario with the release flight firmware inside
+    /// QEMU (netduinoplus2, STM32F405) in lock-step; writes the same files as `run`
+    /// plus instructions.csv (instructions of every flight tick).
+    Pil {
+        /// Built-in scenario (see `run`).
+        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
+        scenario: String,
+        /// Scenario TOML file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Master seed of every random source.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long, default_value = "out-pil")]
+        out: PathBuf,
+        /// Override the duration, s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// The `pil` firmware ELF (default: build it with cargo).
+        #[arg(long)]
+        firmware: Option<PathBuf>,
+        /// The emulator.
+        #[arg(long, default_value = "qemu-system-arm")]
+        qemu: PathBuf,
+        /// Also fly the same scenario and seed on the host and compare.
+        #[arg(long)]
+        compare: bool,
+        /// Also draw the plots `run --plots` draws.
+        #[arg(long)]
+        plots: bool,
+    },
     /// Fly a scenario over many seeds on all cores and test the filter's consistency;
     /// writes montecarlo.csv (one row per run), montecarlo.json (aggregates and tests)
     /// and mc_errors.png, mc_nees.png.
@@ -184,6 +216,65 @@ fn print_aggregate(a: &host_sim::montecarlo::Aggregate, name: &str) {
     }
 }
 
+fn pil_command(
+    sc: &Scenario,
+    seed: u64,
+    out: &std::path::Path,
+    opts: &host_sim::pil::PilOptions,
+    compare: bool,
+    plots: bool,
+) -> ExitCode {
+    let run_opts = RunOptions {
+        seed,
+        log: true,
+        series_every: 0,
+    };
+    eprintln!(
+        "host-sim: flying {} (seed {seed}) with the firmware under QEMU …",
+        sc.name
+    );
+    let result = match host_sim::pil::run(sc, run_opts, opts) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("host-sim: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let logs = result.logs.unwrap_or_default();
+    let stats = host_sim::pil::InstructionStats::of(&result.instructions, 1.0 / sc.step_s);
+    let written = host_sim::output::write_run(out, &result.summary, &logs)
+        .and_then(|()| host_sim::pil::write_instructions(out, &result.instructions, &stats));
+    if let Err(e) = written {
+        eprintln!("host-sim: writing {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    if plots && let Err(e) = host_sim::plots::plot_run(out, &sc.name, &logs) {
+        eprintln!("host-sim: plots: {e}");
+        return ExitCode::FAILURE;
+    }
+    print_table(&result.summary);
+    stats.print();
+    println!(
+        "wrote {}/{{truth,measurements,estimate,instructions}}.csv, summary.json and pil.json",
+        out.display()
+    );
+    if compare {
+        let host = match run(sc, run_opts) {
+            Ok(r) => r.summary,
+            Err(e) => {
+                eprintln!("host-sim: host run: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
+        let c = host_sim::pil::Comparison::of(&host, &result.summary);
+        c.print();
+        if !c.within_margin() {
+            return ExitCode::FAILURE;
+        }
+    }
+    ExitCode::SUCCESS
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -259,6 +350,27 @@ fn main() -> ExitCode {
                 }
             );
             ExitCode::SUCCESS
+        }
+        Command::Pil {
+            scenario,
+            config,
+            seed,
+            out,
+            duration,
+            firmware,
+            qemu,
+            compare,
+            plots,
+        } => {
+            let sc = match load(&scenario, &config) {
+                Ok(s) => s.with_duration(duration),
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let opts = host_sim::pil::PilOptions { firmware, qemu };
+            pil_command(&sc, seed, &out, &opts, compare, plots)
         }
         Command::Run {
             scenario,

@@ -1,7 +1,7 @@
 //! The run's metrics against the truth: RMS attitude and bias error, the filter's own
 //! σ, consistency (NEES per axis and of the 6-state error, NIS per sensor).
 
-use ekf_core::{SensorId, UpdateReport};
+use ekf_core::SensorId;
 
 use crate::math::V3;
 use crate::record::PerSensor;
@@ -66,13 +66,13 @@ impl Accumulator {
     }
 
     /// Collect the NIS of every fused measurement of a set.
-    pub fn nis(&mut self, report: &UpdateReport) {
-        for s in report.statuses().iter().filter(|s| s.is_fused()) {
-            let i = match s.sensor {
+    pub fn nis(&mut self, fused: &[(SensorId, f32)]) {
+        for &(sensor, nis) in fused {
+            let i = match sensor {
                 SensorId::Star => 0,
                 SensorId::Vector(slot) => 1 + usize::from(slot).min(2),
             };
-            self.nis_sum[i] += f64::from(s.nis);
+            self.nis_sum[i] += f64::from(nis);
             self.nis_n[i] += 1;
         }
     }

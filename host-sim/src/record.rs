@@ -25,6 +25,9 @@ pub enum SimError {
     Field(String),
     /// Writing output files failed.
     Io(std::io::Error),
+    /// The emulated board (processor in the loop) could not be started or stopped
+    /// answering.
+    Pil(String),
 }
 
 impl std::fmt::Display for SimError {
@@ -35,6 +38,7 @@ impl std::fmt::Display for SimError {
             SimError::Filter(s) => write!(f, "filter: {s}"),
             SimError::Field(s) => write!(f, "field model: {s}"),
             SimError::Io(e) => write!(f, "output: {e}"),
+            SimError::Pil(s) => write!(f, "processor in the loop: {s}"),
         }
     }
 }
@@ -230,4 +234,7 @@ pub struct RunResult {
     pub logs: Option<Logs>,
     /// The sampled series, if asked for.
     pub series: Series,
+    /// Instructions of each tick, where the spacecraft counts them (under QEMU; empty
+    /// on the host).
+    pub instructions: Vec<u32>,
 }

@@ -6,19 +6,24 @@
 //! The attitude estimate scored, and `estimate.csv`, are what the spacecraft sent
 //! down. The consistency metrics (NEES) need the whole covariance, which telemetry
 //! does not carry; they read it from the application's filter.
+//!
+//! The spacecraft is a [`Spacecraft`]: the application compiled for the host
+//! ([`run`]) or the release firmware under QEMU ([`crate::pil`]); [`fly`] is the same
+//! loop for both.
 
 use std::time::Instant;
 
 use ekf_core::Measurement;
 use flight::link::Command;
 
-use crate::devices::{Instruments, rng_for};
+use crate::devices::{DeviceSet, Instruments, rng_for};
 use crate::ground::Ground;
 use crate::math::{M3, Q, V3, att_error, dcm, qexp, qmul};
 use crate::metrics::Accumulator;
 use crate::onboard;
 use crate::scenario::{Scenario, thesis_rms_deg};
 use crate::sensors::randn3;
+use crate::spacecraft::{OnHost, Spacecraft};
 use crate::world::World;
 
 pub use crate::onboard::{filter_config, star_mount};
@@ -54,19 +59,70 @@ fn uplink_plan(sc: &Scenario) -> Vec<(f64, Uplink)> {
     plan
 }
 
-/// Run `sc` once.
+/// The world and the instruments of a run, before a spacecraft flies them.
+pub struct Start {
+    /// The truth at t = 0.
+    pub world: World,
+    /// The instruments' drawn errors.
+    pub inst: Instruments,
+    /// The wire-level devices.
+    pub devices: DeviceSet,
+    /// Steps to fly.
+    pub n_steps: usize,
+}
+
+impl std::fmt::Debug for Start {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Start")
+            .field("t", &self.world.t)
+            .field("n_steps", &self.n_steps)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Start {
+    /// Draw `sc`'s world and instruments for `seed`.
+    pub fn new(sc: &Scenario, seed: u64) -> Result<Start, SimError> {
+        sc.validate().map_err(SimError::Scenario)?;
+        let world = World::new(sc)?;
+        let duration = sc.duration_s.unwrap_or(world.period_s);
+        let n_steps = (duration / sc.step_s).round() as usize;
+        let (inst, devices) = Instruments::new(sc, seed, &world);
+        Ok(Start {
+            world,
+            inst,
+            devices,
+            n_steps,
+        })
+    }
+}
+
+/// Run `sc` once, the application compiled for the host.
 pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
-    sc.validate().map_err(SimError::Scenario)?;
-    let seed = opts.seed;
-    let dt = sc.step_s;
-    let mut world = World::new(sc)?;
-    let duration = sc.duration_s.unwrap_or(world.period_s);
-    let n_steps = (duration / dt).round() as usize;
-    let (mut inst, devices) = Instruments::new(sc, seed, &world);
+    let Start {
+        world,
+        inst,
+        devices,
+        n_steps,
+    } = Start::new(sc, opts.seed)?;
     let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
     let bus = onboard::nsp_bus(devices.suns, devices.star);
-    let mut hw = onboard::hardware(sc, devices.imu, &bus, setup);
-    let mut app = onboard::app(sc)?;
+    let hw = onboard::hardware(sc, devices.imu, &bus, setup);
+    let mut craft = OnHost::new(onboard::app(sc)?, hw);
+    fly(sc, opts, world, inst, n_steps, &mut craft)
+}
+
+/// Fly `craft` through `world` for `n_steps` steps and score it.
+pub fn fly(
+    sc: &Scenario,
+    opts: RunOptions,
+    mut world: World,
+    mut inst: Instruments,
+    n_steps: usize,
+    craft: &mut dyn Spacecraft,
+) -> Result<RunResult, SimError> {
+    let seed = opts.seed;
+    let dt = sc.step_s;
     let mut ground = Ground::new();
     let mut downlink: Vec<u8> = Vec::with_capacity(1024);
     let plan = uplink_plan(sc);
@@ -79,6 +135,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     let mut acc = Accumulator::default();
     let mut initialised_at = f64::NAN;
     let started = Instant::now();
+    let mut instructions: Vec<u32> = Vec::new();
 
     for k in 0..=n_steps {
         if k > 0 {
@@ -104,14 +161,13 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
                     }
                 }
             };
-            let bytes = ground.command(&c);
-            app.uplink_rx(now, &bytes, &mut downlink);
+            craft.uplink(&ground.command(&c));
             next_cmd += 1;
         }
         if let Some(bytes) = inst.gps_bytes(&world) {
-            app.gps_rx(now, &bytes);
+            craft.gps(&bytes);
         }
-        let tick = app.tick(now, &mut hw, &mut downlink);
+        let tick = craft.tick(now, &mut downlink)?;
         let statuses = ground.status_packets;
         ground.receive(&downlink);
         downlink.clear();
@@ -131,24 +187,23 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
             // Optionally start further off than the first fix: a random rotation of up
             // to `filter.initial_error_deg` about a uniformly random axis.
             if sc.filter.initial_error_deg > 0.0
-                && let Some(e) = app.filter().estimate()
+                && let Some(e) = craft.filter()
             {
                 let axis = randn3(&mut rng_init).normalize();
                 let angle =
                     rand::Rng::gen_range(&mut rng_init, 0.0..=sc.filter.initial_error_deg) * deg;
-                let q = qmul(
-                    &qexp(&(axis * angle)),
-                    &Q::from(e.q_eci_to_body.map(f64::from)),
-                );
-                app.init_attitude(q.map(|c| c as f32).into(), [0.0; 3], e.t_us)
-                    .map_err(|e| SimError::Filter(format!("init: {e:?}")))?;
+                let q = qmul(&qexp(&(axis * angle)), &Q::from(e.q.map(f64::from)));
+                craft.init_attitude(q.map(|c| c as f32).into(), [0.0; 3], e.t_us)?;
             }
         }
         if tick.updated {
-            acc.nis(app.last_report());
+            acc.nis(&craft.fused_nis());
         }
         if let Some(l) = logs.as_mut() {
-            log_step(l, &inst, &world, &app, &ground);
+            log_step(l, &inst, &world, &craft.measurements(), &ground);
+        }
+        if let Some(n) = craft.instructions() {
+            instructions.push(n);
         }
         if let (Some(l), Some(s)) = (logs.as_mut(), status) {
             l.status.push((t, s));
@@ -170,7 +225,7 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         if !(scored || in_series || logs.is_some()) {
             continue;
         }
-        let p = app.filter().covariance().unwrap_or([[0.0; 6]; 6]);
+        let p = craft.filter().map_or([[0.0; 6]; 6], |f| f.p);
         if logs.is_some() || in_series {
             let pa = M3::from_fn(|i, j| f64::from(p[i][j]));
             let nees_att = pa
@@ -203,18 +258,18 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         }
     }
     let wall = started.elapsed().as_secs_f64();
-    let h = app.filter().health();
+    let [star, sun1, sun2, mag] = craft.counts();
     let used = PerSensor {
-        star: h.star.fused,
-        sun1: h.vector[0].fused,
-        sun2: h.vector[1].fused,
-        mag: h.vector[2].fused,
+        star: star.fused,
+        sun1: sun1.fused,
+        sun2: sun2.fused,
+        mag: mag.fused,
     };
     let gated = PerSensor {
-        star: h.star.gated,
-        sun1: h.vector[0].gated,
-        sun2: h.vector[1].gated,
-        mag: h.vector[2].gated,
+        star: star.gated,
+        sun1: sun1.gated,
+        sun2: sun2.gated,
+        mag: mag.gated,
     };
     let mut mounting = std::collections::BTreeMap::new();
     for (i, m) in inst.sun_mounts.iter().enumerate() {
@@ -270,13 +325,14 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
         summary,
         logs,
         series,
+        instructions,
     })
 }
 
 /// One step's truth, the measurements the application offered its filter (as the
 /// drivers decoded them, with the references it gave them), and each measurement's
 /// residual against the last estimate sent down before it.
-fn log_step(l: &mut Logs, inst: &Instruments, world: &World, app: &onboard::SimApp, g: &Ground) {
+fn log_step(l: &mut Logs, inst: &Instruments, world: &World, offered: &[Measurement], g: &Ground) {
     let t = world.t;
     l.truth.push(TruthRow {
         t,
@@ -299,7 +355,7 @@ fn log_step(l: &mut Logs, inst: &Instruments, world: &World, app: &onboard::SimA
         .previous_attitude
         .filter(|a| a.flags & 1 == 1)
         .map(|a| Q::from(a.q.map(f64::from)));
-    for m in app.last_measurements() {
+    for m in offered {
         match m {
             Measurement::Vector(v) => {
                 let name = match v.slot {
