@@ -18,8 +18,12 @@
 //! advances virtual time by 1 ns, and TIM5 counts virtual time; the count is
 //! calibrated at boot against `cortex_m::asm::delay` (a loop of known length). A
 //! tick's count is TIM5 across command and GPS decoding, `FlightApp::tick` and its
-//! telemetry, less the time spent waiting for the host (the SPI tunnel's round trips
-//! and the drivers' pauses between polls of the NSP receiver).
+//! telemetry, less the time spent waiting for the host: the SPI tunnel's exchanges
+//! whole (on the board a transaction is the SPI peripheral's bus time) and the
+//! drivers' pauses between polls of the NSP receiver. The polls themselves are flight
+//! code and are counted; how many a reply takes depends on when QEMU hands over its
+//! bytes, so ticks with NSP traffic vary by some thousands of instructions from run
+//! to run, and the others do not.
 //!
 //! Built for the host this prints how to build it.
 #![cfg_attr(target_os = "none", no_std, no_main)]
@@ -351,9 +355,15 @@ mod app {
 
     impl Tunnel for SimTunnel<'_, '_> {
         fn exchange(&mut self, request: &[u8], reply: &mut [u8]) -> Result<usize, TunnelError> {
+            // The whole exchange is the tunnel's, not the flight code's (on the board a
+            // transaction is the SPI peripheral's bus time): none of it is counted.
+            let start = self.watch.now();
+            let waited = self.watch.waited.get();
             let mut link = self.link.borrow_mut();
             link.send(Kind::Spi, request);
             let got = link.receive(reply, self.watch, Some(REPLY_TICKS));
+            let spent = self.watch.now().wrapping_sub(start);
+            self.watch.waited.set(waited.wrapping_add(spent));
             match got {
                 Some((Kind::SpiReply, n)) => Ok(n),
                 _ => Err(TunnelError::NoReply),

@@ -37,6 +37,9 @@ enum Command {
         /// Override the duration, s (default: one orbit, ≈ 5677 s).
         #[arg(long)]
         duration: Option<f64>,
+        /// Score from this time on, s (default: the scenario's `metrics_from_s`).
+        #[arg(long)]
+        metrics_from: Option<f64>,
         /// Also draw attitude_error.png, bias_error.png, covariance.png, residuals.png.
         #[arg(long)]
         plots: bool,
@@ -66,9 +69,14 @@ enum Command {
         /// The emulator.
         #[arg(long, default_value = "qemu-system-arm")]
         qemu: PathBuf,
-        /// Also fly the same scenario and seed on the host and compare.
+        /// Score from this time on, s (default: the scenario's `metrics_from_s`).
         #[arg(long)]
-        compare: bool,
+        metrics_from: Option<f64>,
+        /// Also fly the same scenario and seed on the host, print both, and exit with
+        /// a failure if the PIL RMS error exceeds the host's by more than the margin,
+        /// a tick exceeds the instruction budget, or telemetry was lost.
+        #[arg(long)]
+        check: bool,
         /// Also draw the plots `run --plots` draws.
         #[arg(long)]
         plots: bool,
@@ -221,7 +229,7 @@ fn pil_command(
     seed: u64,
     out: &std::path::Path,
     opts: &host_sim::pil::PilOptions,
-    compare: bool,
+    check: bool,
     plots: bool,
 ) -> ExitCode {
     let run_opts = RunOptions {
@@ -258,7 +266,8 @@ fn pil_command(
         "wrote {}/{{truth,measurements,estimate,instructions}}.csv, summary.json and pil.json",
         out.display()
     );
-    if compare {
+    if check {
+        eprintln!("host-sim: the same scenario and seed on the host …");
         let host = match run(sc, run_opts) {
             Ok(r) => r.summary,
             Err(e) => {
@@ -266,9 +275,9 @@ fn pil_command(
                 return ExitCode::FAILURE;
             }
         };
-        let c = host_sim::pil::Comparison::of(&host, &result.summary);
+        let c = host_sim::pil::Comparison::of(&host, &result.summary, &stats);
         c.print();
-        if !c.within_margin() {
+        if !c.pass() {
             return ExitCode::FAILURE;
         }
     }
@@ -359,18 +368,19 @@ fn main() -> ExitCode {
             duration,
             firmware,
             qemu,
-            compare,
+            metrics_from,
+            check,
             plots,
         } => {
             let sc = match load(&scenario, &config) {
-                Ok(s) => s.with_duration(duration),
+                Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
                 Err(e) => {
                     eprintln!("host-sim: {e}");
                     return ExitCode::from(2);
                 }
             };
             let opts = host_sim::pil::PilOptions { firmware, qemu };
-            pil_command(&sc, seed, &out, &opts, compare, plots)
+            pil_command(&sc, seed, &out, &opts, check, plots)
         }
         Command::Run {
             scenario,
@@ -378,10 +388,11 @@ fn main() -> ExitCode {
             seed,
             out,
             duration,
+            metrics_from,
             plots,
         } => {
             let sc = match load(&scenario, &config) {
-                Ok(s) => s.with_duration(duration),
+                Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
                 Err(e) => {
                     eprintln!("host-sim: {e}");
                     return ExitCode::from(2);

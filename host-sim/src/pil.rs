@@ -756,55 +756,74 @@ pub struct Comparison {
     pub max_error_deg: [f64; 2],
     /// Telemetry packets lost under QEMU.
     pub pil_lost: u64,
+    /// Largest tick's share of the instruction budget.
+    pub max_share: f64,
 }
 
 /// How far the PIL RMS error may exceed the host's, relative (see the README,
 /// "Processor in the loop").
-pub const RMS_MARGIN: f64 = 0.01;
+pub const RMS_MARGIN: f64 = 1e-3;
 
 impl Comparison {
-    /// Compare two summaries.
-    pub fn of(host: &crate::record::Summary, pil: &crate::record::Summary) -> Comparison {
+    /// Compare two summaries and the PIL run's instruction figures.
+    pub fn of(
+        host: &crate::record::Summary,
+        pil: &crate::record::Summary,
+        stats: &InstructionStats,
+    ) -> Comparison {
         Comparison {
             host_rms_deg: host.rms_deg,
             pil_rms_deg: pil.rms_deg,
             max_error_deg: [host.max_error_deg, pil.max_error_deg],
             pil_lost: pil.telemetry_lost,
+            max_share: stats.max_share,
         }
     }
 
-    /// No axis's PIL RMS exceeds the host's by more than [`RMS_MARGIN`], and no
-    /// telemetry was lost.
-    pub fn within_margin(&self) -> bool {
-        self.pil_lost == 0
-            && (0..3).all(|i| self.pil_rms_deg[i] <= self.host_rms_deg[i] * (1.0 + RMS_MARGIN))
+    /// Every axis's PIL RMS within [`RMS_MARGIN`] of the host's (a NaN fails).
+    pub fn rms_within_margin(&self) -> bool {
+        (0..3).all(|i| self.pil_rms_deg[i] <= self.host_rms_deg[i] * (1.0 + RMS_MARGIN))
     }
 
-    /// Print the comparison.
+    /// RMS within the margin, no tick over the budget, no telemetry lost.
+    pub fn pass(&self) -> bool {
+        self.rms_within_margin() && self.max_share <= 1.0 && self.pil_lost == 0
+    }
+
+    /// Print the comparison and the verdict.
     pub fn print(&self) {
         println!(
-            "{:<6} {:>14} {:>14} {:>10}",
-            "axis", "host RMS [°]", "PIL RMS [°]", "PIL/host"
+            "{:<6} {:>14} {:>14} {:>12}",
+            "axis", "host RMS [°]", "PIL RMS [°]", "PIL − host"
         );
         for i in 0..3 {
             println!(
-                "{:<6} {:>14.6} {:>14.6} {:>10.6}",
+                "{:<6} {:>14.6} {:>14.6} {:>12.2e}",
                 ["x", "y", "z"][i],
                 self.host_rms_deg[i],
                 self.pil_rms_deg[i],
-                self.pil_rms_deg[i] / self.host_rms_deg[i]
+                self.pil_rms_deg[i] - self.host_rms_deg[i]
             );
         }
         println!(
-            "max error: host {:.6}°, PIL {:.6}°; PIL telemetry lost {}; {}",
-            self.max_error_deg[0],
-            self.max_error_deg[1],
-            self.pil_lost,
-            if self.within_margin() {
-                "within the margin"
-            } else {
-                "OUTSIDE the margin"
-            }
+            "max error: host {:.6}°, PIL {:.6}°",
+            self.max_error_deg[0], self.max_error_deg[1]
+        );
+        let verdict = |ok: bool| if ok { "pass" } else { "FAIL" };
+        println!(
+            "[{}] PIL RMS within {} of the host's on every axis",
+            verdict(self.rms_within_margin()),
+            RMS_MARGIN
+        );
+        println!(
+            "[{}] largest tick {:.2} % of the instruction budget",
+            verdict(self.max_share <= 1.0),
+            100.0 * self.max_share
+        );
+        println!(
+            "[{}] {} telemetry packets lost",
+            verdict(self.pil_lost == 0),
+            self.pil_lost
         );
     }
 }

@@ -427,6 +427,15 @@ impl Scenario {
         self
     }
 
+    /// Score from `metrics_from_s` on, if given.
+    #[must_use]
+    pub fn with_metrics_from(mut self, metrics_from_s: Option<f64>) -> Scenario {
+        if let Some(t) = metrics_from_s {
+            self.metrics_from_s = t;
+        }
+        self
+    }
+
     /// Parse a TOML scenario; unknown keys are errors.
     pub fn from_toml(text: &str) -> Result<Scenario, toml::de::Error> {
         toml::from_str(text)
