@@ -37,6 +37,8 @@ fn main() {
 mod config;
 #[cfg(target_os = "none")]
 mod persist;
+#[cfg(target_os = "none")]
+mod rx;
 
 #[cfg(target_os = "none")]
 #[rtic::app(device = stm32f4xx_hal::pac, peripherals = true)]
@@ -242,32 +244,19 @@ mod app {
         )
     }
 
-    /// Drain a USART's receive register into its ring.
-    fn take_bytes<U: serial::Instance>(rx: &mut Rx<U>, feed: &mut RxFeeder<'static>) {
-        loop {
-            match embedded_hal_nb::serial::Read::read(rx) {
-                Ok(b) => feed.byte(b),
-                Err(nb::Error::WouldBlock) => break,
-                Err(nb::Error::Other(serial::Error::Overrun)) => feed.overrun(),
-                // Framing, noise or parity: the byte is bad; the frame's CRC refuses it.
-                Err(nb::Error::Other(_)) => {}
-            }
-        }
-    }
-
     #[task(binds = USART2, priority = 3, local = [nsp_rx, nsp_feed])]
     fn nsp_rx(ctx: nsp_rx::Context) {
-        take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
+        crate::rx::take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
     }
 
     #[task(binds = USART3, priority = 3, local = [gps_rx, gps_feed])]
     fn gps_rx(ctx: gps_rx::Context) {
-        take_bytes(ctx.local.gps_rx, ctx.local.gps_feed);
+        crate::rx::take_bytes(ctx.local.gps_rx, ctx.local.gps_feed);
     }
 
     #[task(binds = USART1, priority = 3, local = [tc_rx, tc_feed])]
     fn tc_rx(ctx: tc_rx::Context) {
-        take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
+        crate::rx::take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
     }
 
     #[task(binds = EXTI0, priority = 2, local = [drdy, timer], shared = [tick, missed])]
@@ -343,28 +332,15 @@ mod app {
                 continue;
             };
             let now = time.extend(count);
-            let drain = |q: &mut Consumer<'static, u8>, buf: &mut [u8; 64]| {
-                let mut n = 0;
-                while n < buf.len() {
-                    match q.dequeue() {
-                        Some(b) => {
-                            buf[n] = b;
-                            n += 1;
-                        }
-                        None => break,
-                    }
-                }
-                n
-            };
             loop {
-                let n = drain(ctx.local.gps, &mut chunk);
+                let n = crate::rx::dequeue_into(ctx.local.gps, &mut chunk);
                 if n == 0 {
                     break;
                 }
                 app.gps_rx(now, &chunk[..n]);
             }
             loop {
-                let n = drain(ctx.local.tc, &mut chunk);
+                let n = crate::rx::dequeue_into(ctx.local.tc, &mut chunk);
                 if n == 0 {
                     break;
                 }

@@ -51,6 +51,9 @@ fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
 }
 
 #[cfg(target_os = "none")]
+mod rx;
+
+#[cfg(target_os = "none")]
 #[rtic::app(device = stm32f4xx_hal::pac, peripherals = true)]
 mod app {
     use core::cell::{Cell, RefCell};
@@ -182,26 +185,14 @@ mod app {
         )
     }
 
-    /// Drain a USART's receive register into its ring.
-    fn take_bytes<U: serial::Instance>(rx: &mut Rx<U>, feed: &mut RxFeeder<'static>) {
-        loop {
-            match embedded_hal_nb::serial::Read::read(rx) {
-                Ok(b) => feed.byte(b),
-                Err(nb::Error::WouldBlock) => break,
-                Err(nb::Error::Other(serial::Error::Overrun)) => feed.overrun(),
-                Err(nb::Error::Other(_)) => {}
-            }
-        }
-    }
-
     #[task(binds = USART1, priority = 3, local = [tc_rx, tc_feed])]
     fn tc_rx(ctx: tc_rx::Context) {
-        take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
+        crate::rx::take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
     }
 
     #[task(binds = USART2, priority = 3, local = [nsp_rx, nsp_feed])]
     fn nsp_rx(ctx: nsp_rx::Context) {
-        take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
+        crate::rx::take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
     }
 
     /// SysTick only wakes the core from a wait ([`Stopwatch::sleep_until`]).
@@ -210,7 +201,7 @@ mod app {
 
     #[task(binds = USART3, priority = 3, local = [sim_rx, sim_feed])]
     fn sim_rx(ctx: sim_rx::Context) {
-        take_bytes(ctx.local.sim_rx, ctx.local.sim_feed);
+        crate::rx::take_bytes(ctx.local.sim_rx, ctx.local.sim_feed);
     }
 
     /// TIM5 as a stopwatch, the time spent waiting for the host (timer ticks), and
@@ -545,16 +536,7 @@ mod app {
                     };
                     app.gps_rx(now, &gps[..gps_n]);
                     loop {
-                        let mut k = 0;
-                        while k < chunk.len() {
-                            match ctx.local.tc.dequeue() {
-                                Some(b) => {
-                                    chunk[k] = b;
-                                    k += 1;
-                                }
-                                None => break,
-                            }
-                        }
+                        let k = crate::rx::dequeue_into(ctx.local.tc, &mut chunk);
                         if k == 0 {
                             break;
                         }

@@ -137,6 +137,12 @@ fn load(scenario: &str, config: &Option<PathBuf>) -> Result<Scenario, String> {
     }
 }
 
+/// Report a bad argument (exit status 2).
+fn usage_error(e: &str) -> ExitCode {
+    eprintln!("host-sim: {e}");
+    ExitCode::from(2)
+}
+
 fn print_table(s: &Summary) {
     let axes = ["x", "y", "z"];
     println!(
@@ -374,10 +380,7 @@ fn main() -> ExitCode {
         } => {
             let sc = match load(&scenario, &config) {
                 Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
-                Err(e) => {
-                    eprintln!("host-sim: {e}");
-                    return ExitCode::from(2);
-                }
+                Err(e) => return usage_error(&e),
             };
             let opts = host_sim::pil::PilOptions { firmware, qemu };
             pil_command(&sc, seed, &out, &opts, check, plots)
@@ -393,10 +396,7 @@ fn main() -> ExitCode {
         } => {
             let sc = match load(&scenario, &config) {
                 Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
-                Err(e) => {
-                    eprintln!("host-sim: {e}");
-                    return ExitCode::from(2);
-                }
+                Err(e) => return usage_error(&e),
             };
             eprintln!("host-sim: flying {} (seed {seed}) …", sc.name);
             let result = match run(
