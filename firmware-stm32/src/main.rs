@@ -17,6 +17,9 @@
 //! The reset cause and the last panic's location (kept in the RTC backup registers,
 //! `persist.rs`) go into every status packet.
 //!
+//! `src/pil.rs` is the same application on a board layer QEMU models, flown by
+//! `host-sim pil` (processor in the loop).
+//!
 //! Built for the host this prints how to build it.
 #![cfg_attr(target_os = "none", no_std, no_main)]
 #![deny(unsafe_code)]

@@ -12,6 +12,8 @@
 //!   closed loop. All f64 (an f32 Julian date resolves only a quarter of a day).
 //! - [`link`]: CCSDS telemetry and telecommands (the packet tables are in its docs and
 //!   the crate's README).
+//! - [`pil`]: the processor-in-the-loop link an emulated board and the simulator
+//!   speak (tick, SPI tunnel, end-of-tick report), and the tunnelled `SpiDevice`.
 //!
 //! No heap, no `unsafe`, no panic on any input.
 #![cfg_attr(not(test), no_std)]

@@ -382,7 +382,11 @@ fn main() -> ExitCode {
                 Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
                 Err(e) => return usage_error(&e),
             };
-            let opts = host_sim::pil::PilOptions { firmware, qemu };
+            let opts = host_sim::pil::PilOptions {
+                firmware,
+                qemu,
+                progress: true,
+            };
             pil_command(&sc, seed, &out, &opts, check, plots)
         }
         Command::Run {

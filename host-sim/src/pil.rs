@@ -59,6 +59,8 @@ pub struct PilOptions {
     pub firmware: Option<PathBuf>,
     /// The emulator.
     pub qemu: PathBuf,
+    /// Print the flight time reached every 100 s of it, on stderr.
+    pub progress: bool,
 }
 
 impl Default for PilOptions {
@@ -66,6 +68,7 @@ impl Default for PilOptions {
         PilOptions {
             firmware: None,
             qemu: PathBuf::from("qemu-system-arm"),
+            progress: false,
         }
     }
 }
@@ -152,6 +155,7 @@ pub struct Pil {
     done: Option<Done>,
     /// Timer ticks the board measured for 2 000 002 instructions at boot.
     pub calibration: u32,
+    progress: Option<Instant>,
 }
 
 impl std::fmt::Debug for Pil {
@@ -321,6 +325,7 @@ impl Pil {
             uplink: Vec::new(),
             done: None,
             calibration: 0,
+            progress: opts.progress.then(Instant::now),
         };
         match board.receive("the board to come up")? {
             (Kind::Hello, p) if p.len() == 4 => {
@@ -348,6 +353,17 @@ impl Pil {
                 "unexpected {k:?} frame in answer to the configuration"
             ))),
         }
+    }
+
+    /// If QEMU has ended: why, and what it printed.
+    fn exit_report(&mut self, waiting_for: &str) -> Option<SimError> {
+        let st = self.child.try_wait().ok().flatten()?;
+        // Let the output threads take the last lines.
+        std::thread::sleep(Duration::from_millis(50));
+        Some(SimError::Pil(format!(
+            "QEMU exited ({st}) while we waited for {waiting_for}; is the firmware the `pil` build? It printed:\n{}",
+            self.qemu_output()
+        )))
     }
 
     /// What QEMU and the firmware (semihosting) printed so far.
@@ -440,8 +456,20 @@ impl Pil {
                     return Ok(f);
                 }
             }
-            let mut progress = self.serve_nsp()?;
-            progress |= self.read_tm()?;
+            let served = self.serve_nsp().and_then(|a| Ok(a | self.read_tm()?));
+            let mut progress = match served {
+                Ok(p) => p,
+                // A port closes when QEMU ends: say why, with what it printed.
+                Err(e) => {
+                    for _ in 0..100 {
+                        if let Some(r) = self.exit_report(waiting_for) {
+                            return Err(r);
+                        }
+                        std::thread::sleep(Duration::from_millis(10));
+                    }
+                    return Err(e);
+                }
+            };
             match self.sim.read(&mut buf) {
                 Ok(0) => {
                     return Err(SimError::Pil(format!(
@@ -468,17 +496,14 @@ impl Pil {
             if idle_turns < 64 {
                 std::thread::yield_now();
             } else {
-                std::thread::sleep(Duration::from_micros(if idle_turns < 1024 {
+                std::thread::sleep(Duration::from_micros(if idle_turns < 64 {
                     20
                 } else {
                     500
                 }));
             }
-            if let Ok(Some(st)) = self.child.try_wait() {
-                return Err(SimError::Pil(format!(
-                    "QEMU exited ({st}) while we waited for {waiting_for}; it said:\n{}",
-                    self.qemu_output()
-                )));
+            if let Some(e) = self.exit_report(waiting_for) {
+                return Err(e);
             }
             if last.elapsed() > SILENCE {
                 return Err(SimError::Pil(format!(
@@ -605,6 +630,16 @@ impl Spacecraft for Pil {
             updated: done.updated,
         };
         self.done = Some(done);
+        if let Some(started) = self.progress
+            && now_us > 0
+            && now_us.is_multiple_of(100_000_000)
+        {
+            eprintln!(
+                "host-sim: PIL at t = {} s, {:.0} s wall",
+                now_us / 1_000_000,
+                started.elapsed().as_secs_f64()
+            );
+        }
         Ok(s)
     }
 
