@@ -496,7 +496,7 @@ impl Pil {
             if idle_turns < 64 {
                 std::thread::yield_now();
             } else {
-                std::thread::sleep(Duration::from_micros(if idle_turns < 64 {
+                std::thread::sleep(Duration::from_micros(if idle_turns < 1024 {
                     20
                 } else {
                     500
