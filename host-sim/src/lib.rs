@@ -24,6 +24,7 @@ pub mod record;
 pub mod run;
 pub mod scenario;
 pub mod sensors;
+pub mod soak;
 pub mod spacecraft;
 pub mod wire;
 pub mod world;

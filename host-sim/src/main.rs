@@ -81,6 +81,32 @@ enum Command {
         #[arg(long)]
         plots: bool,
     },
+    /// A long mission: fly a scenario for days through the whole stack and report
+    /// each day (RMS and largest error, smallest eigenvalue of P, P positive definite
+    /// by Cholesky at every step, quaternion norm, fault counters); writes soak.csv
+    /// and soak.json.
+    Soak {
+        /// Built-in scenario (see `run`).
+        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
+        scenario: String,
+        /// Scenario TOML file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Master seed of every random source.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Days to fly.
+        #[arg(long, default_value_t = 30.0)]
+        days: f64,
+        /// Output folder.
+        #[arg(long, default_value = "out-soak")]
+        out: PathBuf,
+        /// Exit with a failure unless every step kept P positive definite and every
+        /// number finite, ‖q̂‖ within 1e-5 of 1, no telemetry was lost and no day's
+        /// largest error exceeded this many degrees.
+        #[arg(long)]
+        check_max_error_deg: Option<f64>,
+    },
     /// Fly a scenario over many seeds on all cores and test the filter's consistency;
     /// writes montecarlo.csv (one row per run), montecarlo.json (aggregates and tests)
     /// and mc_errors.png, mc_nees.png.
@@ -364,6 +390,59 @@ fn main() -> ExitCode {
                     ", mc_errors.png, mc_nees.png"
                 }
             );
+            ExitCode::SUCCESS
+        }
+        Command::Soak {
+            scenario,
+            config,
+            seed,
+            days,
+            out,
+            check_max_error_deg,
+        } => {
+            let sc = match load(&scenario, &config) {
+                Ok(s) => s,
+                Err(e) => return usage_error(&e),
+            };
+            if !(days > 0.0 && days.is_finite()) {
+                return usage_error("--days must be a positive number of days");
+            }
+            eprintln!(
+                "host-sim: soak, {} for {days} days (seed {seed}) at {:.0} Hz …",
+                sc.name,
+                1.0 / sc.step_s
+            );
+            let r = match host_sim::soak::soak(&sc, seed, days, true) {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            if let Err(e) = r.write(&out) {
+                eprintln!("host-sim: writing {}: {e}", out.display());
+                return ExitCode::FAILURE;
+            }
+            print_table(&r.summary);
+            let worst = r.days.iter().map(|d| d.max_error_deg).fold(0.0, f64::max);
+            let min_eig = r
+                .days
+                .iter()
+                .map(|d| d.min_eig_p)
+                .fold(f64::INFINITY, f64::min);
+            let qdev = r.days.iter().map(|d| d.max_q_norm_dev).fold(0.0, f64::max);
+            let not_pd: u64 = r.days.iter().map(|d| d.not_positive_definite).sum();
+            println!(
+                "{} days: worst daily max error {worst:.4}°, smallest eigenvalue of P {min_eig:.3e}, P not positive definite at {not_pd} steps, max |‖q‖ − 1| {qdev:.2e}",
+                r.days.len()
+            );
+            println!("wrote {}/soak.csv and soak.json", out.display());
+            if let Some(m) = check_max_error_deg
+                && !r.sound(m)
+            {
+                eprintln!("host-sim: soak check failed (see soak.csv)");
+                return ExitCode::FAILURE;
+            }
             ExitCode::SUCCESS
         }
         Command::Pil {

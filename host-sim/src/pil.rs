@@ -700,7 +700,7 @@ pub fn run(
     } = crate::run::Start::new(sc, opts.seed)?;
     let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
     let mut board = Pil::start(sc, devices, setup, pil)?;
-    crate::run::fly(sc, opts, world, inst, n_steps, &mut board)
+    crate::run::fly(sc, opts, world, inst, n_steps, &mut board, None)
 }
 
 /// Core clock the instruction budget assumes, Hz (the flight board's STM32F405).

@@ -99,6 +99,15 @@ impl Start {
 
 /// Run `sc` once, the application compiled for the host.
 pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
+    run_observed(sc, opts, None)
+}
+
+/// [`run`], with `observer` shown every scored step.
+pub fn run_observed(
+    sc: &Scenario,
+    opts: RunOptions,
+    observer: Option<&mut dyn Observer>,
+) -> Result<RunResult, SimError> {
     let Start {
         world,
         inst,
@@ -109,7 +118,28 @@ pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
     let bus = onboard::nsp_bus(devices.suns, devices.star);
     let hw = onboard::hardware(sc, devices.imu, &bus, setup);
     let mut craft = OnHost::new(onboard::app(sc)?, hw);
-    fly(sc, opts, world, inst, n_steps, &mut craft)
+    fly(sc, opts, world, inst, n_steps, &mut craft, observer)
+}
+
+/// One scored step as the loop saw it (for long-run statistics such as the soak).
+#[derive(Debug, Clone, Copy)]
+pub struct StepView<'a> {
+    /// Time, s.
+    pub t: f64,
+    /// Attitude error of the estimate sent down, per body axis, rad.
+    pub err: V3,
+    /// The filter's attitude estimate after the tick (scalar last).
+    pub q: [f32; 4],
+    /// The filter's covariance after the tick.
+    pub p: &'a [[f32; 6]; 6],
+    /// What the ground has decoded so far.
+    pub ground: &'a Ground,
+}
+
+/// Sees every scored step of a run.
+pub trait Observer {
+    /// One scored step.
+    fn step(&mut self, v: &StepView<'_>);
 }
 
 /// Fly `craft` through `world` for `n_steps` steps and score it.
@@ -120,6 +150,7 @@ pub fn fly(
     mut inst: Instruments,
     n_steps: usize,
     craft: &mut dyn Spacecraft,
+    mut observer: Option<&mut dyn Observer>,
 ) -> Result<RunResult, SimError> {
     let seed = opts.seed;
     let dt = sc.step_s;
@@ -225,7 +256,17 @@ pub fn fly(
         if !(scored || in_series || logs.is_some()) {
             continue;
         }
-        let p = craft.filter().map_or([[0.0; 6]; 6], |f| f.p);
+        let view = craft.filter();
+        let p = view.map_or([[0.0; 6]; 6], |f| f.p);
+        if scored && let Some(o) = observer.as_deref_mut() {
+            o.step(&StepView {
+                t,
+                err,
+                q: view.map_or([f32::NAN; 4], |f| f.q),
+                p: &p,
+                ground: &ground,
+            });
+        }
         if logs.is_some() || in_series {
             let pa = M3::from_fn(|i, j| f64::from(p[i][j]));
             let nees_att = pa
