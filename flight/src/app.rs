@@ -34,7 +34,7 @@
 //! solution can start the filter.
 
 use ekf_core::{
-    FilterConfig, Health, Measurement, Mekf, SensorId, StarMeasurement, UpdateReport,
+    FilterConfig, Health, Measurement, Mekf, Quat, SensorId, StarMeasurement, UpdateReport,
     VectorMeasurement,
 };
 use embedded_io::Write;
@@ -116,7 +116,36 @@ pub struct Counters {
     pub inits: u32,
     /// Telemetry frames the link did not take.
     pub tm_dropped: u32,
+    /// Re-initialisations from a star tracker the filter kept gating although its
+    /// solutions agreed with each other (a diverged estimate; also in `inits`).
+    pub star_reinits: u32,
+    /// Magnetometer readings refused before the filter: magnitude off the on-board
+    /// field model's by more than [`MAG_MAGNITUDE_TOLERANCE`].
+    pub mag_invalid: u32,
 }
+
+/// A magnetometer reading is refused when its magnitude differs from the on-board
+/// model's by more than this fraction of it (0.1: ten times WMM2025's stated global
+/// accuracy in LEO, and a typical CubeSat's residual calibration error, both around
+/// 1 %; a torquer's field at the sensor is of the order of the Earth's).
+pub const MAG_MAGNITUDE_TOLERANCE: f32 = 0.1;
+
+/// Consecutive gated star solutions, each agreeing with the one before, after which
+/// the filter is taken to have diverged and is re-initialised from the tracker (one
+/// per second at 1 Hz).
+pub const STAR_REINIT_AFTER: u16 = 5;
+
+/// After a re-initialisation from the star tracker ([`STAR_REINIT_AFTER`]) the sun
+/// sensors and the magnetometer are held out until this many star solutions have been
+/// fused (or [`AppConfig::star_lost_s`] has passed without them): with P back at P₀
+/// their gate would take a faulty reading that the tracker had been out-voted by.
+pub const VECTOR_HOLD_STARS: u8 = 3;
+
+/// Two star solutions agree when the rotation between them and the rotation of the
+/// estimate between the ticks that brought them differ by no more than this, rad
+/// (0.5°: far above the tracker's noise and a bias error's drift over a second, far
+/// below a gross outlier).
+pub const STAR_CONSISTENT_RAD: f32 = 0.5 * core::f32::consts::PI / 180.0;
 
 /// What the board knows of its own start: set once at boot
 /// ([`FlightApp::set_board_info`]) and sent in every status packet.
@@ -185,6 +214,16 @@ pub struct FlightApp<const H: usize = 32> {
     pending_sun: heapless::Vec<VectorMeasurement, 2>,
     pending_star: Option<StarMeasurement>,
     last_star_epoch_us: Option<u64>,
+    /// The last new star attitude (a tracker repeating it exactly is stuck).
+    last_star_q: Option<[f32; 4]>,
+    /// The last gated star solution and the estimate on the tick it was offered.
+    gated_star: Option<(StarMeasurement, [f32; 4])>,
+    /// Gated star solutions in a row, each agreeing with the one before.
+    star_consistent_gated: u16,
+    /// Star fusions still to come before the vector sensors are offered again, and
+    /// the time the hold ends regardless, µs.
+    vector_hold: u8,
+    vector_hold_until_us: u64,
     next_star_poll_us: u64,
     last_new_star_us: u64,
     star_polls_locked: u32,
@@ -219,6 +258,11 @@ impl<const H: usize> FlightApp<H> {
             pending_sun: heapless::Vec::new(),
             pending_star: None,
             last_star_epoch_us: None,
+            last_star_q: None,
+            gated_star: None,
+            star_consistent_gated: 0,
+            vector_hold: 0,
+            vector_hold_until_us: 0,
             next_star_poll_us: 0,
             last_new_star_us: 0,
             star_polls_locked: 0,
@@ -422,28 +466,42 @@ impl<const H: usize> FlightApp<H> {
             None
         };
         self.poll(now_us, hw, sun_due, refs);
-        let mag = refs.filter(|_| mag_due).map(|r| {
+        let mag = refs.filter(|_| mag_due).and_then(|r| {
             let b = [
                 r.mag_eci_t[0] as f32,
                 r.mag_eci_t[1] as f32,
                 r.mag_eci_t[2] as f32,
             ];
-            let bn = libm::sqrtf(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-            VectorMeasurement {
+            let norm = |v: &[f32; 3]| libm::sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            let bn = norm(&b);
+            // The field's strength does not depend on the attitude: a reading whose
+            // magnitude is off the model's by more than the tolerance (a torquer
+            // firing, a spike, a stuck axis) is refused before the filter sees it.
+            let mn = norm(&reading.mag_t);
+            if !(bn > 0.0 && libm::fabsf(mn - bn) <= MAG_MAGNITUDE_TOLERANCE * bn) {
+                self.counters.mag_invalid = self.counters.mag_invalid.wrapping_add(1);
+                return None;
+            }
+            Some(VectorMeasurement {
                 slot: SLOT_MAG,
                 dir_sensor: reading.mag_t,
                 ref_eci: b,
                 t_us: now_us,
-                sigma_rad: (bn > 0.0).then(|| self.cfg.mag_noise_t / bn),
-            }
+                sigma_rad: Some(self.cfg.mag_noise_t / bn),
+            })
         });
         // A solution taken while the star tracker is held out is dropped.
         let star = self.pending_star.take().filter(|_| !self.hold_coarse);
         if running {
             // At most two sun readings, the magnetometer and the star tracker: the
             // set's capacity.
-            for v in self.pending_sun.iter().chain(mag.iter()) {
-                let _ = self.offered.push(Measurement::Vector(*v));
+            if now_us >= self.vector_hold_until_us {
+                self.vector_hold = 0;
+            }
+            if self.vector_hold == 0 {
+                for v in self.pending_sun.iter().chain(mag.iter()) {
+                    let _ = self.offered.push(Measurement::Vector(*v));
+                }
             }
             if let Some(s) = star {
                 let _ = self.offered.push(Measurement::Star(s));
@@ -462,9 +520,23 @@ impl<const H: usize> FlightApp<H> {
                     .any(|s| s.sensor == SensorId::Star && s.is_fused());
                 if star_fused {
                     self.last_star_fused_us = Some(now_us);
+                    self.vector_hold = self.vector_hold.saturating_sub(1);
                     if self.mode == Mode::Coarse {
                         self.set_mode(Mode::Fine);
                     }
+                }
+            }
+            if let Some(s) = star {
+                let gated = summary.updated
+                    && self.report.statuses().iter().any(|x| {
+                        x.sensor == SensorId::Star
+                            && matches!(x.outcome, ekf_core::Outcome::Gated { .. })
+                    });
+                if gated {
+                    summary.initialised |= self.star_gated(now_us, s);
+                } else {
+                    self.gated_star = None;
+                    self.star_consistent_gated = 0;
                 }
             }
         } else {
@@ -481,6 +553,7 @@ impl<const H: usize> FlightApp<H> {
                 _ => false,
             };
             if started {
+                self.vector_hold = 0;
                 summary.initialised = true;
                 self.counters.inits = self.counters.inits.wrapping_add(1);
                 self.last_star_fused_us = None;
@@ -499,6 +572,53 @@ impl<const H: usize> FlightApp<H> {
             }
         }
         summary
+    }
+
+    /// A star solution was gated: count it when it agrees with the last gated one
+    /// (the rotation between the two solutions matches the estimate's rotation between
+    /// the ticks that brought them), and after [`STAR_REINIT_AFTER`] such in a row take
+    /// the estimate as diverged and start the filter again from the tracker, keeping
+    /// the bias estimate. Whether it re-initialised.
+    fn star_gated(&mut self, now_us: u64, s: StarMeasurement) -> bool {
+        let q_now = self.filter.estimate().map(|e| e.q_eci_to_body);
+        let agrees = match (self.gated_star, q_now) {
+            (Some((prev, q_prev)), Some(q)) if s.t_us > prev.t_us => {
+                let d_star = Quat::from_array(s.q_eci_to_tracker)
+                    .error_from(&Quat::from_array(prev.q_eci_to_tracker))
+                    .norm();
+                let d_est = Quat::from_array(q)
+                    .error_from(&Quat::from_array(q_prev))
+                    .norm();
+                (d_star - d_est).abs() <= STAR_CONSISTENT_RAD
+            }
+            _ => false,
+        };
+        self.star_consistent_gated = if agrees {
+            self.star_consistent_gated.saturating_add(1)
+        } else {
+            0
+        };
+        self.gated_star = q_now.map(|q| (s, q));
+        if self.star_consistent_gated < STAR_REINIT_AFTER {
+            return false;
+        }
+        self.star_consistent_gated = 0;
+        self.gated_star = None;
+        let bias = self
+            .filter
+            .estimate()
+            .map_or([0.0; 3], |e| e.gyro_bias_rad_s);
+        if self.filter.init_from_star(&s, bias).is_err() {
+            return false;
+        }
+        self.counters.inits = self.counters.inits.wrapping_add(1);
+        self.counters.star_reinits = self.counters.star_reinits.wrapping_add(1);
+        self.last_star_fused_us = None;
+        self.vector_hold = VECTOR_HOLD_STARS;
+        self.vector_hold_until_us =
+            now_us.saturating_add((f64::from(self.cfg.star_lost_s) * 1e6) as u64);
+        self.set_mode(Mode::Coarse);
+        true
     }
 
     /// Step 2: the scheduled sensor exchanges; the sun sensors when `sun_due`, their
@@ -559,10 +679,20 @@ impl<const H: usize> FlightApp<H> {
                         {
                             new = true;
                             self.last_star_epoch_us = Some(t_us);
-                            self.pending_star = Some(StarMeasurement {
-                                q_eci_to_tracker: a.q_eci_to_tracker,
-                                t_us,
-                            });
+                            let q = a.q_eci_to_tracker;
+                            // A new image cannot give exactly the last attitude (the
+                            // tracker's noise alone moves it): a tracker that repeats
+                            // itself is stuck, and the solution is refused.
+                            if self.last_star_q == Some(q) {
+                                self.counters.star_invalid =
+                                    self.counters.star_invalid.wrapping_add(1);
+                            } else {
+                                self.pending_star = Some(StarMeasurement {
+                                    q_eci_to_tracker: q,
+                                    t_us,
+                                });
+                            }
+                            self.last_star_q = Some(q);
                         }
                     }
                 },

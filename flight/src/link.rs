@@ -24,7 +24,7 @@
 //! | 0x103 | status (1 Hz) | mode, mode transitions | u8, u16 | [`Mode`], count |
 //! | | | time known, orbit source | u8, u8 | 0/1; 0 none, 1 GPS, 2 uplink |
 //! | | | orbit epoch | f64 | GPS s of the fix or uplink in use |
-//! | | | counters: IMU faults, sun faults, sun invalid, star faults, star invalid, references unavailable, GPS fixes, GPS errors, commands accepted, rejected, filter inits, TM dropped | 12 × u32 | counts |
+//! | | | counters: IMU faults, sun faults, sun invalid, star faults, star invalid, references unavailable, GPS fixes, GPS errors, commands accepted, rejected, filter inits, TM dropped, re-inits on a consistently gated star tracker, magnetometer readings refused (magnitude) | 14 × u32 | counts |
 //! | | | reset cause | u8 | bits: 0 watchdog, 1 software, 2 power-on, 3 reset pin, 4 brown-out, 5 low power, 6 window watchdog |
 //! | | | boots; last panic line; last panic file | 3 × u32 | count; line, FNV-1a hash of the file path (0 when none since the record was read) |
 //! | 0x1F0 | command verdict | command APID | u16 | |
@@ -143,7 +143,8 @@ pub enum Reject {
     NonFinite,
     /// A value is outside its documented range (7).
     OutOfRange,
-    /// The frame was malformed (bad SLIP escape, over-long) (8).
+    /// The frame was malformed (bad SLIP escape, over-long, bytes after the packet)
+    /// (8).
     Framing,
 }
 
@@ -424,6 +425,10 @@ fn read_packet(packet: &[u8]) -> Result<CcsdsPacketReader<'_>, Reject> {
     // The CRC over the whole packet, its own field included, is zero when intact.
     if n < 8 || crc16(&packet[..n]) != 0 {
         return Err(Reject::Crc);
+    }
+    // A frame carries one packet and nothing after it.
+    if n != packet.len() {
+        return Err(Reject::Framing);
     }
     Ok(reader)
 }
@@ -707,10 +712,10 @@ pub struct Status {
     pub board: BoardInfo,
 }
 
-const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + 12 * 4 + 1 + 3 * 4;
+const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + 14 * 4 + 1 + 3 * 4;
 
 impl Status {
-    fn counter_list(c: &Counters) -> [u32; 12] {
+    fn counter_list(c: &Counters) -> [u32; 14] {
         [
             c.imu_faults,
             c.sun_faults,
@@ -724,6 +729,8 @@ impl Status {
             c.commands_rejected,
             c.inits,
             c.tm_dropped,
+            c.star_reinits,
+            c.mag_invalid,
         ]
     }
 
@@ -766,7 +773,7 @@ impl Status {
         let mode_transitions = u16::from_be_bytes(g.take());
         let [time_known, src] = g.take();
         let orbit_epoch_gps_s = g.f64();
-        let mut c = [0u32; 12];
+        let mut c = [0u32; 14];
         for x in &mut c {
             *x = u32::from_be_bytes(g.take());
         }
@@ -809,6 +816,8 @@ impl Status {
                 commands_rejected: c[9],
                 inits: c[10],
                 tm_dropped: c[11],
+                star_reinits: c[12],
+                mag_invalid: c[13],
             },
         })
     }

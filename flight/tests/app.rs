@@ -101,7 +101,10 @@ impl StarCamera for FakeStar {
     fn read(&mut self) -> Result<StarResult, Fault> {
         self.polls.set(self.polls.get() + 1);
         let epoch = (self.now_s.get() - 0.1).floor();
-        let q = Q_TRUE;
+        // The tracker's noise: a few arcseconds, different in every image (a tracker
+        // that repeats an attitude exactly is stuck, and refused).
+        let mut q = Q_TRUE;
+        q[0] += 1e-5 * ((epoch as f32) * 1.7).sin();
         let n = q.iter().map(|c| c * c).sum::<f32>().sqrt();
         let q = q.map(|c| c / n);
         Ok(StarResult {

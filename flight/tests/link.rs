@@ -5,7 +5,7 @@
 use flight::link::{
     APID_ATTITUDE, APID_GATE, APID_MAG_CAL, APID_MOUNTING, APID_SET_TIME, APID_STATE_VECTOR,
     AttitudeTm, Command, Deframer, MAX_FRAME, Mode, Reject, frame_attitude, frame_command,
-    frame_packet, frame_verdict, parse_command, parse_sensors, sensors_payload,
+    frame_packet, frame_verdict, parse_command, parse_sensors, parse_telemetry, sensors_payload,
 };
 use proptest::prelude::*;
 use spacepackets::PacketType;
@@ -273,6 +273,17 @@ fn every_malformed_command_is_refused_with_its_reason() {
         parse_command(&good[..good.len() - 1]).command,
         Err(Reject::Truncated)
     );
+}
+
+/// Found by `cargo fuzz` (`flight/fuzz`, `link_stream`): a frame holding a good packet
+/// and then more bytes was taken as the packet.
+#[test]
+fn bytes_after_the_packet_in_a_frame_are_a_framing_reject() {
+    let mut packet = command_packet(&Command::ResetFilter, 3);
+    assert!(parse_command(&packet).command.is_ok());
+    packet.extend_from_slice(&[0x12, 0x34]);
+    assert_eq!(parse_command(&packet).command, Err(Reject::Framing));
+    assert_eq!(parse_telemetry(&packet).map(|_| ()), Err(Reject::Framing));
 }
 
 #[test]

@@ -10,6 +10,7 @@ use std::rc::Rc;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
+use crate::faults::Fault;
 use crate::math::{M3, Q, V3, dcm, dcm_to_q, qexp, qmul, slerp};
 use crate::onboard::{star_mount, sun_mount};
 use crate::scenario::Scenario;
@@ -68,6 +69,15 @@ pub struct Instruments {
     sc: Scenario,
     /// The last gyro output (rad/s), for the measurement log.
     pub last_gyro: V3,
+    /// Simulation time for the bus faults, s.
+    clock: Rc<std::cell::Cell<f64>>,
+    /// Fault state: the gyro steps applied, each stuck axis's held value, the last
+    /// spike period seen, the attitude a stuck tracker repeats.
+    bias_steps_applied: Vec<bool>,
+    stuck_mag: Vec<Option<f64>>,
+    last_spike: Vec<i64>,
+    stuck_q: Option<[f64; 4]>,
+    rng_fault: StdRng,
 }
 
 /// The devices built for a run.
@@ -79,6 +89,8 @@ pub struct DeviceSet {
     pub suns: [Ss411Device; 2],
     /// The star tracker.
     pub star: StarDevice,
+    /// Bus faults for the NSP bus, if the scenario has any.
+    pub bus_noise: Option<crate::wire::nsp::BusNoise>,
 }
 
 impl Instruments {
@@ -116,10 +128,24 @@ impl Instruments {
                 },
             )
         };
+        let clock = Rc::new(std::cell::Cell::new(world.t));
+        let bus_faults: Vec<_> = sc
+            .faults
+            .iter()
+            .filter(|f| matches!(f, Fault::UartBitFlips { .. } | Fault::NspDrop { .. }))
+            .cloned()
+            .collect();
         let devices = DeviceSet {
             imu: AdisDevice::new(feed.clone()),
             suns: [sun_dev(0, 0x39, m1), sun_dev(1, 0x3A, m2)],
             star: StarDevice::new(0x0E, sc.star_tracker.scalar_first, solution.clone()),
+            bus_noise: (!bus_faults.is_empty()).then(|| crate::wire::nsp::BusNoise {
+                faults: bus_faults,
+                clock: clock.clone(),
+                rng: rng_for(seed, 9),
+                flipped: 0,
+                dropped: 0,
+            }),
         };
         let latency = sc.star_tracker.latency_s;
         let mut inst = Instruments {
@@ -154,6 +180,12 @@ impl Instruments {
             gps_next_s: world.gps_s().ceil(),
             sc: sc.clone(),
             last_gyro: V3::zeros(),
+            clock,
+            bias_steps_applied: vec![false; sc.faults.len()],
+            stuck_mag: vec![None; sc.faults.len()],
+            last_spike: vec![-1; sc.faults.len()],
+            stuck_q: None,
+            rng_fault: rng_for(seed, 8),
         };
         inst.observe(world, false);
         (inst, devices)
@@ -170,6 +202,22 @@ impl Instruments {
     /// solution whose delivery time has come.
     pub fn observe(&mut self, world: &World, stepped: bool) {
         let dt = self.sc.step_s;
+        let t = world.t;
+        self.clock.set(t);
+        let deg = std::f64::consts::PI / 180.0;
+        for (i, f) in self.sc.faults.iter().enumerate() {
+            if let Fault::GyroBiasStep {
+                start_s,
+                step_deg_s,
+                ..
+            } = f
+                && t >= *start_s
+                && !self.bias_steps_applied[i]
+            {
+                self.gyro_bias += V3::from(*step_deg_s) * deg;
+                self.bias_steps_applied[i] = true;
+            }
+        }
         let a = dcm(&world.att.q);
         let mut gyro = V3::zeros();
         if stepped {
@@ -181,9 +229,10 @@ impl Instruments {
             self.gyro_bias = b_next;
         }
         self.last_gyro = gyro;
-        let mag = self.mag_sf * (a * world.b_eci)
+        let mut mag = self.mag_sf * (a * world.b_eci)
             + self.mag_bias
             + randn3(&mut self.rng_mag) * self.mag_noise_t;
+        self.mag_faults(t, &mut mag);
         {
             let mut f = self.feed.borrow_mut();
             f.inputs = AdisInputs {
@@ -196,7 +245,17 @@ impl Instruments {
         }
         let s_body = a * world.sun_eci;
         for i in 0..2 {
+            let on = |f: &Fault| match f {
+                Fault::SunDead { sensor, .. } => usize::from(*sensor) == i && f.active(t),
+                _ => false,
+            };
+            let blind = |f: &Fault| match f {
+                Fault::SunBlind { sensor, .. } => usize::from(*sensor) == i && f.active(t),
+                _ => false,
+            };
             *self.scenes[i].borrow_mut() = SunScene {
+                dead: self.sc.faults.iter().any(on),
+                blind: self.sc.faults.iter().any(blind),
                 sun_s: (self.sun_mounts[i] * s_body).into(),
                 eclipse: world.eclipse,
                 temperature_c: 20.0,
@@ -212,17 +271,82 @@ impl Instruments {
             // Noise in the tracker frame: A(q_meas) = A(δq(n)) C A(q_true).
             let q_tr = qmul(&self.q_mount, &q_img);
             let n = randn3(&mut self.rng_star).component_mul(&self.star_sigma);
-            let noisy = qmul(&qexp(&n), &q_tr);
-            let valid = !inside(self.next_image, &self.sc.star_tracker.outages);
-            *self.solution.borrow_mut() = Some(StarSolution {
-                q: noisy.into(),
-                rate_rad_s: world.att.w.into(),
-                epoch_s: self.next_image,
-                valid,
-                sequence: self.images,
-            });
-            self.images = self.images.wrapping_add(1);
+            let mut noisy = qmul(&qexp(&n), &q_tr);
+            let img = self.next_image;
+            let active =
+                |k: &dyn Fn(&Fault) -> bool| self.sc.faults.iter().any(|f| k(f) && f.active(img));
+            let outage = active(&|f| matches!(f, Fault::StarOutage { .. }));
+            let invalid = active(&|f| matches!(f, Fault::StarInvalid { .. }));
+            let stuck = active(&|f| matches!(f, Fault::StarStuck { .. }));
+            let mut epoch = img;
+            for f in self.sc.faults.iter().filter(|f| f.active(img)) {
+                match f {
+                    Fault::StarOutlier { angle_deg, .. } => {
+                        let axis = randn3(&mut self.rng_fault).normalize();
+                        noisy = qmul(&qexp(&(axis * (angle_deg * deg))), &noisy);
+                    }
+                    Fault::StarTimeOffset { offset_s, .. } => epoch += offset_s,
+                    _ => {}
+                }
+            }
+            if stuck {
+                noisy = Q::from(*self.stuck_q.get_or_insert(noisy.into()));
+            } else {
+                self.stuck_q = Some(noisy.into());
+            }
+            if !outage {
+                let valid = !invalid && !inside(img, &self.sc.star_tracker.outages);
+                *self.solution.borrow_mut() = Some(StarSolution {
+                    q: noisy.into(),
+                    rate_rad_s: world.att.w.into(),
+                    epoch_s: epoch,
+                    valid,
+                    sequence: self.images,
+                });
+                self.images = self.images.wrapping_add(1);
+            }
             self.next_image += self.star_period;
+        }
+    }
+
+    /// The magnetometer faults active at `t`, applied to the reading `mag` (T, body).
+    fn mag_faults(&mut self, t: f64, mag: &mut V3) {
+        for (i, f) in self.sc.faults.iter().enumerate() {
+            if !f.active(t) {
+                if matches!(f, Fault::MagStuckAxis { .. }) {
+                    self.stuck_mag[i] = None;
+                }
+                continue;
+            }
+            match *f {
+                Fault::MagTorquer {
+                    start_s,
+                    offset_t,
+                    on_s,
+                    period_s,
+                    ..
+                } if (t - start_s).rem_euclid(period_s) < on_s => {
+                    *mag += V3::from(offset_t);
+                }
+                Fault::MagSpike {
+                    start_s,
+                    magnitude_t,
+                    every_s,
+                    ..
+                } => {
+                    let k = ((t - start_s) / every_s).floor() as i64;
+                    if k != self.last_spike[i] {
+                        self.last_spike[i] = k;
+                        let axis = rand::Rng::gen_range(&mut self.rng_fault, 0..3);
+                        mag[axis] += magnitude_t;
+                    }
+                }
+                Fault::MagStuckAxis { axis, .. } => {
+                    let a = usize::from(axis);
+                    mag[a] = *self.stuck_mag[i].get_or_insert(mag[a]);
+                }
+                _ => {}
+            }
         }
     }
 

@@ -8,8 +8,10 @@
 //! ground ([`ground`]) and scored against the truth. See [`run::run`].
 
 pub mod astro;
+pub mod campaign;
 pub mod devices;
 pub mod dynamics;
+pub mod faults;
 pub mod field;
 pub mod ground;
 pub mod math;

@@ -81,6 +81,23 @@ enum Command {
         #[arg(long)]
         plots: bool,
     },
+    /// The fault campaign: every injectable fault (and a 180° start) on thesis-4 over
+    /// several seeds; prints the table and writes campaign.csv and campaign.md. Exits
+    /// with a failure if any run panicked or produced a non-finite number.
+    Campaign {
+        /// Seeds per fault.
+        #[arg(long, default_value_t = 3)]
+        seeds: u64,
+        /// Length of each run, s (default: one orbit).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// How long each fault lasts, s (the star outage is always 30 min).
+        #[arg(long, default_value_t = 600.0)]
+        fault_duration: f64,
+        /// Output folder.
+        #[arg(long, default_value = "out-campaign")]
+        out: PathBuf,
+    },
     /// A long mission: fly a scenario for days through the whole stack and report
     /// each day (RMS and largest error, smallest eigenvalue of P, P positive definite
     /// by Cholesky at every step, quaternion norm, fault counters); writes soak.csv
@@ -390,6 +407,40 @@ fn main() -> ExitCode {
                     ", mc_errors.png, mc_nees.png"
                 }
             );
+            ExitCode::SUCCESS
+        }
+        Command::Campaign {
+            seeds,
+            duration,
+            fault_duration,
+            out,
+        } => {
+            let sc = match load("thesis-4", &None) {
+                Ok(s) => s.with_duration(duration),
+                Err(e) => return usage_error(&e),
+            };
+            let cases = host_sim::campaign::cases(fault_duration);
+            eprintln!(
+                "host-sim: fault campaign, {} cases × {seeds} seeds …",
+                cases.len()
+            );
+            let rows = match host_sim::campaign::campaign(&sc, &cases, seeds, true) {
+                Ok(r) => r,
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
+            print!("{}", host_sim::campaign::markdown(&rows));
+            if let Err(e) = host_sim::campaign::write(&out, &rows) {
+                eprintln!("host-sim: writing {}: {e}", out.display());
+                return ExitCode::FAILURE;
+            }
+            println!("wrote {}/campaign.csv and campaign.md", out.display());
+            if rows.iter().any(|r| r.panics > 0 || r.nan > 0) {
+                eprintln!("host-sim: a run panicked or produced a non-finite number");
+                return ExitCode::FAILURE;
+            }
             ExitCode::SUCCESS
         }
         Command::Soak {

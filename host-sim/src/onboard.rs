@@ -40,12 +40,18 @@ pub type SimStar<'a> = StarTracker<BusHandle<'a>, NoDelay>;
 /// The spacecraft's sensors.
 pub type SimHardware<'a> = Hardware<SimImu, SimSun<'a>, SimSun<'a>, SimStar<'a>>;
 
-/// The NSP bus with its three devices.
-pub fn nsp_bus(suns: [Ss411Device; 2], star: StarDevice) -> SimBus {
+/// The NSP bus with its three devices, and the bus faults if any.
+pub fn nsp_bus(
+    suns: [Ss411Device; 2],
+    star: StarDevice,
+    noise: Option<crate::wire::nsp::BusNoise>,
+) -> SimBus {
     let [a, b] = suns;
-    RefCell::new(NspUart::new(NspBus {
+    let mut uart = NspUart::new(NspBus {
         devices: vec![Box::new(a), Box::new(b), Box::new(star)],
-    }))
+    });
+    uart.noise = noise;
+    RefCell::new(uart)
 }
 
 fn rows(m: &M3) -> [[f32; 3]; 3] {

@@ -309,7 +309,7 @@ impl Pil {
         // Unix socket's buffer fills after a few hundred of them, which would stop the
         // emulated core in the middle of a write.
         tm.set_nonblocking(true).map_err(SimError::Io)?;
-        let bus = onboard::nsp_bus(devices.suns, devices.star).into_inner();
+        let bus = onboard::nsp_bus(devices.suns, devices.star, devices.bus_noise).into_inner();
         let mut board = Pil {
             child,
             output,

@@ -122,6 +122,13 @@ pub struct Summary {
     pub telemetry_errors: u64,
     /// Telemetry packets missing from the per-APID sequence counts.
     pub telemetry_lost: u64,
+    /// Frames and readings the application refused, from its last status packet:
+    /// IMU, sun-sensor and star-tracker faults (a bus error, a time-out, a bad or
+    /// foreign frame), star solutions refused (flagged invalid, repeated), magnetometer readings
+    /// refused (magnitude), GPS logs refused. (Sun readings without the Sun in view are not counted here.)
+    pub rejected: u64,
+    /// Filter (re-)initialisations, from the last status packet.
+    pub filter_inits: u32,
     /// Wall time of the closed loop, s.
     pub wall_s: f64,
     /// Simulated seconds per wall second.

@@ -115,7 +115,7 @@ pub fn run_observed(
         n_steps,
     } = Start::new(sc, opts.seed)?;
     let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
-    let bus = onboard::nsp_bus(devices.suns, devices.star);
+    let bus = onboard::nsp_bus(devices.suns, devices.star, devices.bus_noise);
     let hw = onboard::hardware(sc, devices.imu, &bus, setup);
     let mut craft = OnHost::new(onboard::app(sc)?, hw);
     fly(sc, opts, world, inst, n_steps, &mut craft, observer)
@@ -359,6 +359,21 @@ pub fn fly(
         telemetry_frames: ground.frames,
         telemetry_errors: ground.errors,
         telemetry_lost: ground.lost,
+        rejected: ground.status.map_or(0, |s| {
+            let c = s.counters;
+            [
+                c.imu_faults,
+                c.sun_faults,
+                c.star_faults,
+                c.star_invalid,
+                c.mag_invalid,
+                c.gps_errors,
+            ]
+            .iter()
+            .map(|&x| u64::from(x))
+            .sum()
+        }),
+        filter_inits: ground.status.map_or(0, |s| s.counters.inits),
         wall_s: wall,
         speed_factor: n_steps as f64 * dt / wall,
     };

@@ -354,6 +354,8 @@ pub struct Scenario {
     pub gps: GpsConfig,
     /// Commands from the ground.
     pub ground: GroundConfig,
+    /// Injected faults (`[[faults]]`, see [`crate::faults`]).
+    pub faults: Vec<crate::faults::Fault>,
 }
 
 impl Default for Scenario {
@@ -375,6 +377,7 @@ impl Default for Scenario {
             filter: FilterTuning::default(),
             gps: GpsConfig::default(),
             ground: GroundConfig::default(),
+            faults: Vec::new(),
         }
     }
 }
@@ -443,6 +446,9 @@ impl Scenario {
 
     /// Check ranges; the message names the offending key.
     pub fn validate(&self) -> Result<(), String> {
+        for f in &self.faults {
+            f.validate()?;
+        }
         let pos = |x: f64, k: &str| {
             if x.is_finite() && x > 0.0 {
                 Ok(())

@@ -77,6 +77,7 @@ fn ss411_round_trip_fov_and_eclipse() {
         sun_s: v,
         eclipse: false,
         temperature_c: 21.0,
+        ..SunScene::default()
     };
     let r = s.measure().unwrap();
     assert_eq!(r.validity, SunValidity::Valid);
@@ -91,8 +92,17 @@ fn ss411_round_trip_fov_and_eclipse() {
         sun_s: [a.sin(), 0.0, a.cos()],
         eclipse: false,
         temperature_c: 21.0,
+        ..SunScene::default()
     };
     assert!(!s.measure().unwrap().is_valid());
+    // Faults: a blind (saturated) sensor reports its boresight as valid; a dead one
+    // does not answer, which the driver reports as a time-out.
+    scene.borrow_mut().blind = true;
+    let r = s.measure().unwrap();
+    assert!(r.is_valid());
+    assert_eq!(r.sun_s, [0.0, 0.0, 1.0]);
+    scene.borrow_mut().dead = true;
+    assert!(matches!(s.measure(), Err(sensor_drivers::Error::Timeout)));
 }
 
 #[test]

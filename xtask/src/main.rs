@@ -12,8 +12,11 @@
 //!   instructions under QEMU, measure the worst stack of a step and the sizes, and
 //!   write `BENCHMARKS.md`; with `--check`, write nothing and fail if any instruction
 //!   count grew by more than 2 % over the committed `BENCHMARKS.md`.
+//! - `fuzz [--runs N | --seconds S] [--target T]`: every `cargo fuzz` target from its
+//!   committed corpus (nightly, `cargo install cargo-fuzz`), a table of executions.
 
 mod bench;
+mod fuzz;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -25,9 +28,17 @@ fn main() -> ExitCode {
         Some("qemu") => qemu(),
         Some("record-inputs") => bench::record_inputs(),
         Some("bench") => bench::bench(std::env::args().any(|a| a == "--check")),
+        Some("fuzz") => {
+            let args: Vec<String> = std::env::args().skip(2).collect();
+            let only = args
+                .iter()
+                .position(|a| a == "--target")
+                .and_then(|i| args.get(i + 1).cloned());
+            fuzz::budget(&args).and_then(|b| fuzz::fuzz(b, only.as_deref()))
+        }
         _ => {
             eprintln!(
-                "usage: cargo xtask <size|qemu|record-inputs|bench [--check]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md"
+                "usage: cargo xtask <size|qemu|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
             );
             return ExitCode::from(2);
         }

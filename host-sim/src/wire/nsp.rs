@@ -110,11 +110,71 @@ impl Responder for NspBus {
     }
 }
 
+/// Bit errors and lost replies on the bus while faults are active
+/// ([`crate::faults::Fault::UartBitFlips`], [`crate::faults::Fault::NspDrop`]).
+#[derive(Debug)]
+pub struct BusNoise {
+    /// The faults (others are ignored).
+    pub faults: Vec<crate::faults::Fault>,
+    /// Simulation time, s, kept by the instruments.
+    pub clock: std::rc::Rc<std::cell::Cell<f64>>,
+    /// The noise's own random stream.
+    pub rng: rand::rngs::StdRng,
+    /// Bits flipped so far.
+    pub flipped: u64,
+    /// Replies lost so far.
+    pub dropped: u64,
+}
+
+impl BusNoise {
+    fn ber(&self) -> f64 {
+        let t = self.clock.get();
+        self.faults
+            .iter()
+            .filter(|f| f.active(t))
+            .map(|f| match f {
+                crate::faults::Fault::UartBitFlips { ber, .. } => *ber,
+                _ => 0.0,
+            })
+            .fold(0.0, f64::max)
+    }
+
+    fn drop_probability(&self) -> f64 {
+        let t = self.clock.get();
+        self.faults
+            .iter()
+            .filter(|f| f.active(t))
+            .map(|f| match f {
+                crate::faults::Fault::NspDrop { probability, .. } => *probability,
+                _ => 0.0,
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Flip each bit of `b` with the active bit-error rate.
+    fn corrupt(&mut self, b: u8) -> u8 {
+        let ber = self.ber();
+        if ber <= 0.0 {
+            return b;
+        }
+        let mut out = b;
+        for bit in 0..8 {
+            if rand::Rng::gen_bool(&mut self.rng, ber) {
+                out ^= 1 << bit;
+                self.flipped += 1;
+            }
+        }
+        out
+    }
+}
+
 /// A UART with one NSP device on the far end.
 #[derive(Debug)]
 pub struct NspUart<R> {
     /// The device.
     pub device: R,
+    /// Bit errors and lost replies, if any faults are set.
+    pub noise: Option<BusNoise>,
     rx: VecDeque<u8>,
     frame: Vec<u8>,
     escaped: bool,
@@ -128,6 +188,7 @@ impl<R: Responder> NspUart<R> {
     pub fn new(device: R) -> Self {
         NspUart {
             device,
+            noise: None,
             rx: VecDeque::new(),
             frame: Vec::new(),
             escaped: false,
@@ -189,8 +250,21 @@ impl<R: Responder> NspUart<R> {
             return;
         }
         if let Some((ack, data)) = self.device.respond(&req) {
+            if let Some(n) = self.noise.as_mut() {
+                let p = n.drop_probability();
+                if p > 0.0 && rand::Rng::gen_bool(&mut n.rng, p) {
+                    n.dropped += 1;
+                    return;
+                }
+            }
             let mcf = (req.mcf & 0x1F) | if ack { MCF_ACK } else { 0 };
+            let start = self.rx.len();
             push_frame(&mut self.rx, req.src, req.dest, mcf, &data);
+            if let Some(n) = self.noise.as_mut() {
+                for b in self.rx.iter_mut().skip(start) {
+                    *b = n.corrupt(*b);
+                }
+            }
         }
     }
 }
@@ -202,6 +276,10 @@ impl<R> embedded_io::ErrorType for NspUart<R> {
 impl<R: Responder> embedded_io::Write for NspUart<R> {
     fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
         for &b in buf {
+            let b = match self.noise.as_mut() {
+                Some(n) => n.corrupt(b),
+                None => b,
+            };
             self.take(b);
         }
         Ok(buf.len())

@@ -13,6 +13,10 @@ const APP_COMMAND: u8 = 0x08;
 /// What the sensor would see now.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SunScene {
+    /// The sensor does not answer (a fault).
+    pub dead: bool,
+    /// The detector is saturated: it reports its boresight with full quality (a fault).
+    pub blind: bool,
     /// True Sun direction in the sensor frame [unit]; the device applies its own errors
     /// when it measures.
     pub sun_s: [f64; 3],
@@ -71,6 +75,9 @@ impl Responder for Ss411Device {
     }
 
     fn respond(&mut self, req: &Request) -> Option<(bool, Vec<u8>)> {
+        if self.scene.borrow().dead {
+            return None;
+        }
         match (req.mcf & 0x1F, req.data.as_slice()) {
             (APP_COMMAND, [0x00, 0x4F]) => {
                 let mut m = *self.scene.borrow();
@@ -89,7 +96,9 @@ impl Responder for Ss411Device {
                 let m = self.measured.unwrap_or_default();
                 let visible = !m.eclipse && m.sun_s[2] >= self.fov_deg.to_radians().cos();
                 // No sun: a zero vector and the lowest qualities.
-                let (v, fit, geo) = if visible {
+                let (v, fit, geo) = if m.blind {
+                    ([0.0, 0.0, 1.0], 100i8, 100i8)
+                } else if visible {
                     (m.sun_s, 100i8, 100i8)
                 } else {
                     ([0.0; 3], -128, -128)
