@@ -127,28 +127,28 @@ pub struct BusNoise {
 }
 
 impl BusNoise {
-    fn ber(&self) -> f64 {
+    /// The largest value `of` gives among the faults active now (0 when none).
+    fn active_max(&self, of: impl Fn(&crate::faults::Fault) -> Option<f64>) -> f64 {
         let t = self.clock.get();
         self.faults
             .iter()
             .filter(|f| f.active(t))
-            .map(|f| match f {
-                crate::faults::Fault::UartBitFlips { ber, .. } => *ber,
-                _ => 0.0,
-            })
+            .filter_map(of)
             .fold(0.0, f64::max)
     }
 
+    fn ber(&self) -> f64 {
+        self.active_max(|f| match f {
+            crate::faults::Fault::UartBitFlips { ber, .. } => Some(*ber),
+            _ => None,
+        })
+    }
+
     fn drop_probability(&self) -> f64 {
-        let t = self.clock.get();
-        self.faults
-            .iter()
-            .filter(|f| f.active(t))
-            .map(|f| match f {
-                crate::faults::Fault::NspDrop { probability, .. } => *probability,
-                _ => 0.0,
-            })
-            .fold(0.0, f64::max)
+        self.active_max(|f| match f {
+            crate::faults::Fault::NspDrop { probability, .. } => Some(*probability),
+            _ => None,
+        })
     }
 
     /// Flip each bit of `b` with the active bit-error rate.
