@@ -43,7 +43,7 @@ use sensor_drivers::novatel::{self, Log};
 use crate::link::{
     self, APID_APP, AttitudeTm, Command, Deframer, MAX_FRAME, Mode, Received, Reject, Status,
 };
-use crate::ports::{Imu, StarCamera, SunSensor};
+use crate::ports::{Fault, Imu, StarCamera, SunSensor};
 use crate::refs::service::{ReferenceService, Refs, ServiceConfig};
 
 /// Vector-sensor slot of each sun sensor and of the magnetometer in the filter
@@ -92,8 +92,13 @@ pub struct AppConfig {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Counters {
-    /// IMU read or start-up faults.
+    /// IMU read or start-up faults (all causes, including the two below).
     pub imu_faults: u32,
+    /// IMU samples without new data (a missed data-ready, a device in reset).
+    pub imu_stale: u32,
+    /// IMU samples refused for an alarm (DIAG_STAT) or an implausible word (supply,
+    /// gyro jump), and configurations found lost and written again.
+    pub imu_refused: u32,
     /// Sun-sensor exchange faults (both sensors).
     pub sun_faults: u32,
     /// Sun readings the sensor marked invalid, or taken in the on-board model's shadow.
@@ -433,8 +438,16 @@ impl<const H: usize> FlightApp<H> {
                 self.imu_faults_in_row = 0;
                 r
             }
-            Err(_) => {
-                self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1);
+            Err(f) => {
+                let c = &mut self.counters;
+                c.imu_faults = c.imu_faults.wrapping_add(1);
+                match f {
+                    Fault::Stale => c.imu_stale = c.imu_stale.wrapping_add(1),
+                    Fault::Alarm(_) | Fault::Implausible | Fault::ConfigLost => {
+                        c.imu_refused = c.imu_refused.wrapping_add(1);
+                    }
+                    _ => {}
+                }
                 self.imu_faults_in_row = self.imu_faults_in_row.saturating_add(1);
                 if self.imu_faults_in_row >= self.cfg.imu_fault_limit {
                     self.filter.forget();
@@ -667,7 +680,7 @@ impl<const H: usize> FlightApp<H> {
             let mut new = false;
             match hw.star.read() {
                 // No new image since the last read: not a fault.
-                Err(crate::ports::Fault::Stale) => {}
+                Err(Fault::Stale) => {}
                 Err(_) => self.counters.star_faults = self.counters.star_faults.wrapping_add(1),
                 Ok(res) => match res.attitude {
                     None => self.counters.star_invalid = self.counters.star_invalid.wrapping_add(1),

@@ -712,10 +712,13 @@ pub struct Status {
     pub board: BoardInfo,
 }
 
-const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + 14 * 4 + 1 + 3 * 4;
+const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + COUNTERS * 4 + 1 + 3 * 4;
+
+/// Counters in the status packet.
+const COUNTERS: usize = 16;
 
 impl Status {
-    fn counter_list(c: &Counters) -> [u32; 14] {
+    fn counter_list(c: &Counters) -> [u32; COUNTERS] {
         [
             c.imu_faults,
             c.sun_faults,
@@ -731,6 +734,8 @@ impl Status {
             c.tm_dropped,
             c.star_reinits,
             c.mag_invalid,
+            c.imu_stale,
+            c.imu_refused,
         ]
     }
 
@@ -773,7 +778,7 @@ impl Status {
         let mode_transitions = u16::from_be_bytes(g.take());
         let [time_known, src] = g.take();
         let orbit_epoch_gps_s = g.f64();
-        let mut c = [0u32; 14];
+        let mut c = [0u32; COUNTERS];
         for x in &mut c {
             *x = u32::from_be_bytes(g.take());
         }
@@ -818,6 +823,8 @@ impl Status {
                 tm_dropped: c[11],
                 star_reinits: c[12],
                 mag_invalid: c[13],
+                imu_stale: c[14],
+                imu_refused: c[15],
             },
         })
     }

@@ -10,7 +10,8 @@ use embedded_hal::spi::SpiDevice;
 use embedded_io::{Read, ReadReady, Write};
 use sensor_drivers::Error;
 use sensor_drivers::adis16405::{
-    Adis16405, Calibration, DataReadyPin, GyroRange, Ready, TimeBase, Timing, Unverified,
+    Adis16405, Calibration, DataReadyPin, GyroRange, Ready, Sample, TimeBase, Timing, Unverified,
+    register,
 };
 use sensor_drivers::clock::Clock;
 use sensor_drivers::ss411::{Ss411, SunReading};
@@ -36,8 +37,19 @@ pub enum Fault {
     Config,
     /// The IMU has not passed its start-up checks.
     NotStarted,
-    /// The star tracker has no new result since the last read.
+    /// The star tracker has no new result since the last read; the IMU's burst words
+    /// have no new-data bit (a missed data-ready, or a device in reset).
     Stale,
+    /// The IMU flagged an error or alarm in its output words; DIAG_STAT as read
+    /// (over-range, supply out of range, SPI failure…).
+    Alarm(u16),
+    /// An IMU sample no physical state explains: supply word outside
+    /// [`SUPPLY_MIN_V`]–[`SUPPLY_MAX_V`], or a gyro jump above
+    /// [`GYRO_JUMP_LIMIT_RAD_S`] (a corrupted SPI word).
+    Implausible,
+    /// The IMU's configuration read back differs from the one written (the device
+    /// reset): written again, this sample refused.
+    ConfigLost,
 }
 
 impl Fault {
@@ -161,7 +173,37 @@ enum AdisState<SPI, D> {
 pub struct AdisImu<SPI, D> {
     state: AdisState<SPI, D>,
     setup: AdisSetup,
+    /// Reads since PROD_ID and SENS_AVG were last checked.
+    since_check: u16,
+    /// Check before the next sample is trusted (after any anomaly).
+    check_due: bool,
+    /// The last gyro sample passed on, rad/s.
+    last_gyro: Option<[f32; 3]>,
+    /// Samples refused in a row for a gyro jump.
+    jumps_in_row: u8,
 }
+
+/// Supply-word range a sample is believed in, V: DIAG_STAT's own thresholds
+/// (ADIS16400/16405 datasheet Rev. B, bits 1:0: 4.75 V and 5.25 V). A burst read from
+/// a device that is not driving MISO (in reset) reads 0 V.
+pub const SUPPLY_MIN_V: f32 = 4.75;
+/// See [`SUPPLY_MIN_V`].
+pub const SUPPLY_MAX_V: f32 = 5.25;
+
+/// Largest change of any gyro axis between consecutive samples believed, rad/s
+/// (2 °/s): sixteen times the ADIS16405's per-sample noise at 20 Hz
+/// (0.028 °/√s ÷ √0.05 s = 0.125 °/s, thesis Table 11) and five times the rate change
+/// in 50 ms of a torque-free 6U tumbling at 30 °/s. The burst words carry no check
+/// sum: a flipped high bit is only seen this way.
+pub const GYRO_JUMP_LIMIT_RAD_S: f32 = 2.0 * core::f32::consts::PI / 180.0;
+
+/// A jump seen on this many samples in a row is the new rate, not a corrupted word.
+pub const GYRO_JUMP_REBASE: u8 = 3;
+
+/// Samples between read-backs of PROD_ID and SENS_AVG (1 s at 20 Hz): a device that
+/// reset between two reads (a power glitch) would otherwise be read with the power-on
+/// range and filter.
+pub const ADIS_CHECK_EVERY: u16 = 20;
 
 impl<SPI, D> core::fmt::Debug for AdisImu<SPI, D> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
@@ -180,7 +222,52 @@ impl<SPI: SpiDevice, D: DelayNs> AdisImu<SPI, D> {
         AdisImu {
             state: AdisState::Unverified(Adis16405::new(spi, delay, timing)),
             setup,
+            since_check: 0,
+            check_due: false,
+            last_gyro: None,
+            jumps_in_row: 0,
         }
+    }
+
+    /// PROD_ID and SENS_AVG as configured; a lost configuration is written again.
+    fn check(imu: &mut Adis16405<SPI, D, Ready>, s: &AdisSetup) -> Result<(), Fault> {
+        let f = |e: Error<SPI::Error>| Fault::from_driver(&e);
+        let id = imu.read_register(register::PROD_ID).map_err(f)?;
+        if id != register::PRODUCT_ID_16405 {
+            return Err(Fault::WrongProductId(id));
+        }
+        let avg = imu.read_register(register::SENS_AVG).map_err(f)?;
+        if avg != s.range.bits() | u16::from(s.filter_taps_log2) {
+            Self::configure(imu, s)?;
+            return Err(Fault::ConfigLost);
+        }
+        Ok(())
+    }
+
+    /// The checks a sample must pass before the application sees it.
+    fn vet(&mut self, s: &Sample) -> Result<(), Fault> {
+        if !s.new_data {
+            return Err(Fault::Stale);
+        }
+        if let Some(d) = s.diag.filter(|d| d.any()) {
+            return Err(Fault::Alarm(d.0));
+        }
+        if !(SUPPLY_MIN_V..=SUPPLY_MAX_V).contains(&s.supply_v) {
+            return Err(Fault::Implausible);
+        }
+        if let Some(last) = self.last_gyro {
+            let jump = s.gyro_rad_s.iter().zip(last).any(|(a, b)| {
+                let d = libm::fabsf(a - b);
+                d.is_nan() || d > GYRO_JUMP_LIMIT_RAD_S
+            });
+            if jump && self.jumps_in_row + 1 < GYRO_JUMP_REBASE {
+                self.jumps_in_row += 1;
+                return Err(Fault::Implausible);
+            }
+        }
+        self.jumps_in_row = 0;
+        self.last_gyro = Some(s.gyro_rad_s);
+        Ok(())
     }
 
     fn configure(imu: &mut Adis16405<SPI, D, Ready>, s: &AdisSetup) -> Result<(), Fault> {
@@ -213,6 +300,10 @@ impl<SPI: SpiDevice, D: DelayNs> Imu for AdisImu<SPI, D> {
             AdisState::Moving => (Err(Fault::NotStarted), AdisState::Moving),
         };
         self.state = next;
+        self.since_check = 0;
+        self.check_due = false;
+        self.last_gyro = None;
+        self.jumps_in_row = 0;
         result
     }
 
@@ -226,16 +317,35 @@ impl<SPI: SpiDevice, D: DelayNs> Imu for AdisImu<SPI, D> {
         }
     }
 
+    /// One burst, vetted: no new data ([`Fault::Stale`]), an alarm, an implausible
+    /// word, or a device found reset ([`Fault::ConfigLost`]) refuse the sample; any of
+    /// them has PROD_ID and SENS_AVG read back before the next one is trusted, as does
+    /// every [`ADIS_CHECK_EVERY`]th read.
     fn read(&mut self) -> Result<ImuReading, Fault> {
-        match &mut self.state {
-            AdisState::Ready(r) => r
-                .read_sample()
-                .map(|s| ImuReading {
-                    gyro_rad_s: s.gyro_rad_s,
-                    mag_t: s.mag_t,
-                })
-                .map_err(|e| Fault::from_driver(&e)),
-            _ => Err(Fault::NotStarted),
+        let AdisState::Ready(r) = &mut self.state else {
+            return Err(Fault::NotStarted);
+        };
+        self.since_check = self.since_check.saturating_add(1);
+        if self.check_due || self.since_check >= ADIS_CHECK_EVERY {
+            self.check_due = true;
+            Self::check(r, &self.setup)?;
+            self.check_due = false;
+            self.since_check = 0;
         }
+        let s = match r.read_sample() {
+            Ok(s) => s,
+            Err(e) => {
+                self.check_due = true;
+                return Err(Fault::from_driver(&e));
+            }
+        };
+        let verdict = self.vet(&s);
+        if verdict.is_err() {
+            self.check_due = true;
+        }
+        verdict.map(|()| ImuReading {
+            gyro_rad_s: s.gyro_rad_s,
+            mag_t: s.mag_t,
+        })
     }
 }

@@ -24,6 +24,8 @@ pub struct Case {
     pub initial_error_deg: f64,
     /// When the fault ends, s (recovery is timed from here).
     pub ends_s: f64,
+    /// Initial body rate, °/s (absent: the scenario's).
+    pub rate_deg_s: Option<[f64; 3]>,
 }
 
 /// The error counts as recovered once it has stayed inside 3σ on every axis for this
@@ -38,6 +40,13 @@ pub const FAULT_START_S: f64 = 2000.0;
 /// 3900 s of the `thesis-4` orbit (sensor 2 only before 1760 s).
 pub const SUN_FAULT_START_S: f64 = 4000.0;
 
+/// The tumble's initial body rate, °/s.
+pub const TUMBLE_RATE_DEG_S: [f64; 3] = [30.0, -20.0, 25.0];
+/// The tumble case's name.
+pub const TUMBLE: &str = "tumble 30 °/s";
+/// The tumble with the gyro clipping for a minute.
+pub const TUMBLE_CLIPPED: &str = "tumble 30 °/s, gyro clips at 20 °/s for 60 s";
+
 /// The campaign's cases; `d` is the fault duration used where a fault has no natural
 /// one (s).
 pub fn cases(d: f64) -> Vec<Case> {
@@ -47,6 +56,7 @@ pub fn cases(d: f64) -> Vec<Case> {
         ends_s: f.window().0 + f.window().1,
         faults: vec![f],
         initial_error_deg: 0.0,
+        rate_deg_s: None,
     };
     vec![
         Case {
@@ -54,6 +64,7 @@ pub fn cases(d: f64) -> Vec<Case> {
             faults: vec![],
             initial_error_deg: 0.0,
             ends_s: 0.0,
+            rate_deg_s: None,
         },
         w(
             "star outage 30 min",
@@ -176,11 +187,114 @@ pub fn cases(d: f64) -> Vec<Case> {
                 probability: 0.2,
             },
         ),
+        w(
+            "NSP replies duplicated 20 %",
+            Fault::NspDuplicate {
+                start_s: a,
+                duration_s: d,
+                probability: 0.2,
+            },
+        ),
+        w(
+            "NSP replies split",
+            Fault::NspSplit {
+                start_s: a,
+                duration_s: d,
+            },
+        ),
+        w(
+            "NSP replies late 20 %",
+            Fault::NspLate {
+                start_s: a,
+                duration_s: d,
+                probability: 0.2,
+            },
+        ),
+        w(
+            "NSP wrong address 20 %",
+            Fault::NspWrongAddress {
+                start_s: a,
+                duration_s: d,
+                probability: 0.2,
+            },
+        ),
+        w(
+            "IMU reset, 0.2 s silent",
+            Fault::ImuReset {
+                start_s: a,
+                duration_s: 0.2,
+            },
+        ),
+        w(
+            "IMU samples missed 10 %",
+            Fault::ImuMissedReady {
+                start_s: a,
+                duration_s: d,
+                probability: 0.1,
+            },
+        ),
+        w(
+            "IMU jitter 1 ms",
+            Fault::ImuJitter {
+                start_s: a,
+                duration_s: d,
+                sigma_s: 1e-3,
+            },
+        ),
+        w(
+            "SPI bit errors 1e-4",
+            Fault::SpiBitFlips {
+                start_s: a,
+                duration_s: d,
+                ber: 1e-4,
+            },
+        ),
+        w(
+            "sun sensor 1 albedo 0.3",
+            Fault::SunAlbedo {
+                start_s: SUN_FAULT_START_S,
+                duration_s: d,
+                sensor: 0,
+                ratio: 0.3,
+            },
+        ),
+        // For the whole run: recovery is timed from the start of scoring.
+        Case {
+            name: "star exclusion Sun 30°, limb 20°".into(),
+            faults: vec![Fault::StarExclusion {
+                start_s: 0.0,
+                duration_s: 1e9,
+                sun_deg: 30.0,
+                earth_limb_deg: 20.0,
+            }],
+            initial_error_deg: 0.0,
+            ends_s: 0.0,
+            rate_deg_s: None,
+        },
+        Case {
+            name: TUMBLE.into(),
+            faults: vec![],
+            initial_error_deg: 0.0,
+            ends_s: 0.0,
+            rate_deg_s: Some(TUMBLE_RATE_DEG_S),
+        },
+        Case {
+            name: TUMBLE_CLIPPED.into(),
+            faults: vec![Fault::GyroSaturation {
+                start_s: a,
+                duration_s: 60.0,
+                limit_deg_s: 20.0,
+            }],
+            initial_error_deg: 0.0,
+            ends_s: a + 60.0,
+            rate_deg_s: Some(TUMBLE_RATE_DEG_S),
+        },
         Case {
             name: "start 180° off".into(),
             faults: vec![],
             initial_error_deg: 180.0,
             ends_s: 0.0,
+            rate_deg_s: None,
         },
     ]
 }
@@ -257,6 +371,9 @@ pub fn campaign(
         sc.faults = case.faults.clone();
         if case.initial_error_deg > 0.0 {
             sc.filter.initial_error_deg = case.initial_error_deg;
+        }
+        if let Some(r) = case.rate_deg_s {
+            sc.attitude.rate_rad_s = Some(r.map(f64::to_radians));
         }
         sc.validate().map_err(SimError::Scenario)?;
         let mut row = Row {

@@ -15,6 +15,7 @@ use crate::math::{M3, Q, V3, dcm, dcm_to_q, qexp, qmul, slerp};
 use crate::onboard::{star_mount, sun_mount};
 use crate::scenario::Scenario;
 use crate::sensors::{SpatialError, randn3, scale_misalignment, uniform3};
+use crate::wire::ProtocolLog;
 use crate::wire::adis::{AdisDevice, AdisFeed, AdisInputs};
 use crate::wire::gps::bestxyz_frame;
 use crate::wire::ss411::{Ss411Device, SunErrors, SunScene};
@@ -78,6 +79,11 @@ pub struct Instruments {
     last_spike: Vec<i64>,
     stuck_q: Option<[f64; 4]>,
     rng_fault: StdRng,
+    /// IMU resets already triggered; the last sample interval's end offset (jitter), s.
+    resets_done: Vec<bool>,
+    jitter_prev_s: f64,
+    /// What the device models saw that a correct driver never sends.
+    pub protocol: ProtocolLog,
 }
 
 /// The devices built for a run.
@@ -91,6 +97,8 @@ pub struct DeviceSet {
     pub star: StarDevice,
     /// Bus faults for the NSP bus, if the scenario has any.
     pub bus_noise: Option<crate::wire::nsp::BusNoise>,
+    /// The run's protocol log, for the bus model.
+    pub protocol: ProtocolLog,
 }
 
 impl Instruments {
@@ -132,11 +140,12 @@ impl Instruments {
         let bus_faults: Vec<_> = sc
             .faults
             .iter()
-            .filter(|f| matches!(f, Fault::UartBitFlips { .. } | Fault::NspDrop { .. }))
+            .filter(|f| f.on_nsp_bus())
             .cloned()
             .collect();
+        let protocol = ProtocolLog::default();
         let devices = DeviceSet {
-            imu: AdisDevice::new(feed.clone()),
+            imu: AdisDevice::new(feed.clone(), protocol.clone(), rng_for(seed, 10)),
             suns: [sun_dev(0, 0x39, m1), sun_dev(1, 0x3A, m2)],
             star: StarDevice::new(0x0E, sc.star_tracker.scalar_first, solution.clone()),
             bus_noise: (!bus_faults.is_empty()).then(|| crate::wire::nsp::BusNoise {
@@ -145,7 +154,9 @@ impl Instruments {
                 rng: rng_for(seed, 9),
                 flipped: 0,
                 dropped: 0,
+                late: Vec::new(),
             }),
+            protocol: protocol.clone(),
         };
         let latency = sc.star_tracker.latency_s;
         let mut inst = Instruments {
@@ -186,6 +197,9 @@ impl Instruments {
             last_spike: vec![-1; sc.faults.len()],
             stuck_q: None,
             rng_fault: rng_for(seed, 8),
+            resets_done: vec![false; sc.faults.len()],
+            jitter_prev_s: 0.0,
+            protocol,
         };
         inst.observe(world, false);
         (inst, devices)
@@ -220,10 +234,15 @@ impl Instruments {
         }
         let a = dcm(&world.att.q);
         let mut gyro = V3::zeros();
+        let imu = self.imu_faults(t);
         if stepped {
             let b_next = self.gyro_bias + randn3(&mut self.rng_gyro) * (self.rrw * dt.sqrt());
-            // Discrete gyro model (Crassidis & Junkins §7.2.1) with scale/misalignment.
-            gyro = self.gyro_sf * world.w_mean
+            // Discrete gyro model (Crassidis & Junkins §7.2.1) with scale/misalignment;
+            // with jitter the sample covers (t − dt + j₋, t + j] of a rate held over the
+            // step.
+            let stretch = (dt + imu.jitter_s - self.jitter_prev_s) / dt;
+            self.jitter_prev_s = imu.jitter_s;
+            gyro = self.gyro_sf * world.w_mean * stretch
                 + (self.gyro_bias + b_next) * 0.5
                 + randn3(&mut self.rng_gyro) * self.gyro_sd;
             self.gyro_bias = b_next;
@@ -235,15 +254,25 @@ impl Instruments {
         self.mag_faults(t, &mut mag);
         {
             let mut f = self.feed.borrow_mut();
-            f.inputs = AdisInputs {
-                gyro_rad_s: gyro.into(),
-                mag_t: mag.into(),
-                accel_m_s2: [0.0; 3],
-                temperature_c: 25.0,
-            };
-            f.fresh = true;
+            if !imu.missed {
+                f.inputs = AdisInputs {
+                    gyro_rad_s: gyro.into(),
+                    mag_t: mag.into(),
+                    accel_m_s2: [0.0; 3],
+                    temperature_c: 25.0,
+                };
+                f.fresh = true;
+            }
+            f.reset |= imu.reset;
+            f.silent = imu.silent;
+            f.spi_ber = imu.spi_ber;
+            f.saturate_deg_s = imu.saturate_deg_s;
         }
         let s_body = a * world.sun_eci;
+        let r = world.orbit.r;
+        let nadir_body = a * (-r / r.norm());
+        // The Earth's angular radius seen from the spacecraft.
+        let earth_radius_rad = (crate::orbit::RE / r.norm()).min(1.0).asin();
         for i in 0..2 {
             let on = |f: &Fault| match f {
                 Fault::SunDead { sensor, .. } => usize::from(*sensor) == i && f.active(t),
@@ -253,11 +282,49 @@ impl Instruments {
                 Fault::SunBlind { sensor, .. } => usize::from(*sensor) == i && f.active(t),
                 _ => false,
             };
+            let mut sun_s = self.sun_mounts[i] * s_body;
+            let mut eclipse = world.eclipse;
+            let albedo = self
+                .sc
+                .faults
+                .iter()
+                .filter(|f| f.active(t))
+                .filter_map(|f| match f {
+                    Fault::SunAlbedo { sensor, ratio, .. } if usize::from(*sensor) == i => {
+                        Some(*ratio)
+                    }
+                    _ => None,
+                })
+                .fold(0.0, f64::max);
+            if albedo > 0.0 {
+                // The false source: the point of the Earth's disc nearest the
+                // boresight (the boresight itself when it looks at the Earth).
+                let e = self.sun_mounts[i] * nadir_body;
+                let theta = e.z.clamp(-1.0, 1.0).acos();
+                let axis = e.cross(&V3::z());
+                let p = if axis.norm() < 1e-12 {
+                    e
+                } else {
+                    let k = axis.normalize();
+                    let a = theta.min(earth_radius_rad);
+                    e * a.cos() + k.cross(&e) * a.sin() + k * k.dot(&e) * (1.0 - a.cos())
+                };
+                let cos_fov = self.sc.sun_sensors.fov_deg.to_radians().cos();
+                if p.z >= cos_fov {
+                    let sun_w = if !eclipse && sun_s.z >= cos_fov {
+                        1.0
+                    } else {
+                        0.0
+                    };
+                    sun_s = (sun_s * sun_w + p * albedo).normalize();
+                    eclipse = false;
+                }
+            }
             *self.scenes[i].borrow_mut() = SunScene {
                 dead: self.sc.faults.iter().any(on),
                 blind: self.sc.faults.iter().any(blind),
-                sun_s: (self.sun_mounts[i] * s_body).into(),
-                eclipse: world.eclipse,
+                sun_s: sun_s.into(),
+                eclipse,
                 temperature_c: 20.0,
             };
         }
@@ -276,7 +343,20 @@ impl Instruments {
             let active =
                 |k: &dyn Fn(&Fault) -> bool| self.sc.faults.iter().any(|f| k(f) && f.active(img));
             let outage = active(&|f| matches!(f, Fault::StarOutage { .. }));
-            let invalid = active(&|f| matches!(f, Fault::StarInvalid { .. }));
+            let boresight = self.star_mount.transpose() * V3::z();
+            let angle = |v: &V3| boresight.dot(v).clamp(-1.0, 1.0).acos();
+            let excluded = active(&|f| match f {
+                Fault::StarExclusion {
+                    sun_deg,
+                    earth_limb_deg,
+                    ..
+                } => {
+                    angle(&s_body) < sun_deg * deg
+                        || angle(&nadir_body) < earth_radius_rad + earth_limb_deg * deg
+                }
+                _ => false,
+            });
+            let invalid = excluded || active(&|f| matches!(f, Fault::StarInvalid { .. }));
             let stuck = active(&|f| matches!(f, Fault::StarStuck { .. }));
             let mut epoch = img;
             for f in self.sc.faults.iter().filter(|f| f.active(img)) {
@@ -307,6 +387,46 @@ impl Instruments {
             }
             self.next_image += self.star_period;
         }
+    }
+
+    /// The IMU faults at `t`: a reset starting now, the device silent, a missed
+    /// sample, the interval's jitter, the gyro's clip level, the MISO bit-error rate.
+    fn imu_faults(&mut self, t: f64) -> ImuFaults {
+        let mut out = ImuFaults::default();
+        for (i, f) in self.sc.faults.iter().enumerate() {
+            if let Fault::ImuReset { start_s, .. } = f
+                && t >= *start_s
+                && !self.resets_done[i]
+            {
+                self.resets_done[i] = true;
+                out.reset = true;
+            }
+            if !f.active(t) {
+                continue;
+            }
+            match *f {
+                Fault::ImuReset { .. } => out.silent = true,
+                Fault::ImuMissedReady { probability, .. } => {
+                    out.missed |= rand::Rng::gen_bool(&mut self.rng_fault, probability);
+                }
+                Fault::ImuJitter { sigma_s, .. } => {
+                    let j: f64 = rand_distr::Distribution::sample(
+                        &rand_distr::StandardNormal,
+                        &mut self.rng_fault,
+                    );
+                    out.jitter_s = j.clamp(-3.0, 3.0) * sigma_s;
+                }
+                Fault::GyroSaturation { limit_deg_s, .. } => {
+                    out.saturate_deg_s = Some(
+                        out.saturate_deg_s
+                            .map_or(limit_deg_s, |l| l.min(limit_deg_s)),
+                    );
+                }
+                Fault::SpiBitFlips { ber, .. } => out.spi_ber = out.spi_ber.max(ber),
+                _ => {}
+            }
+        }
+        out
     }
 
     /// The magnetometer faults active at `t`, applied to the reading `mag` (T, body).
@@ -380,6 +500,17 @@ impl Instruments {
         let v = world.orbit.v + randn3(&mut self.rng_gps) * self.sc.ground.state_vector_sigma_m_s;
         (r.into(), v.into())
     }
+}
+
+/// The IMU faults in force at one step.
+#[derive(Debug, Default)]
+struct ImuFaults {
+    reset: bool,
+    silent: bool,
+    missed: bool,
+    jitter_s: f64,
+    saturate_deg_s: Option<f64>,
+    spi_ber: f64,
 }
 
 /// The true attitude at `t` from the recent history (slerp between steps).

@@ -16,6 +16,17 @@
 //! | `gyro_bias_step` | the gyro bias steps by `step_deg_s` (°/s) at the start and stays |
 //! | `uart_bit_flips` | every byte on the NSP bus, both ways, has each bit flipped with probability `ber` |
 //! | `nsp_drop` | each NSP reply is lost with probability `probability` |
+//! | `nsp_duplicate` | each NSP reply is sent twice with probability `probability` |
+//! | `nsp_split` | NSP replies reach the receiver in pieces (every read returns part of what has arrived) |
+//! | `nsp_late` | each NSP reply comes with probability `probability` after the driver's deadline (during its next exchange) |
+//! | `nsp_wrong_address` | each NSP reply carries another device's source address with probability `probability` |
+//! | `imu_reset` | the ADIS16405 resets at the start (registers to power-on values, DIAG_STAT supply-low) and does not drive MISO for `duration_s` (PROD_ID and every output read 0) |
+//! | `imu_missed_ready` | each ADIS16405 sample is missed with probability `probability` (the burst has no new-data bit) |
+//! | `imu_jitter` | each sample's interval ends `sigma_s` (1σ, Gaussian, clipped at 3σ) off the tick |
+//! | `gyro_saturation` | the gyro's sensing element clips at `limit_deg_s` and flags over-range (DIAG_STAT bit 4) |
+//! | `spi_bit_flips` | every byte the ADIS16405 sends has each bit flipped with probability `ber` |
+//! | `sun_albedo` | SS-411 `sensor` sees the sunlit Earth as a second source: its reading is the centroid of the Sun and the nadir direction, the Earth weighted `ratio` (when the nadir is inside the field of view; alone in eclipse) |
+//! | `star_exclusion` | the tracker has no solution while its boresight is within `sun_deg` of the Sun or `earth_limb_deg` of the Earth's limb (its solutions come flagged invalid) |
 
 use serde::{Deserialize, Serialize};
 
@@ -140,6 +151,105 @@ pub enum Fault {
         /// Probability of each reply being lost.
         probability: f64,
     },
+    /// Duplicated NSP replies.
+    NspDuplicate {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Probability of each reply being sent twice.
+        probability: f64,
+    },
+    /// NSP replies arriving in pieces.
+    NspSplit {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+    },
+    /// NSP replies after the deadline.
+    NspLate {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Probability of each reply being late.
+        probability: f64,
+    },
+    /// NSP replies from the wrong address.
+    NspWrongAddress {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Probability of each reply carrying another device's address.
+        probability: f64,
+    },
+    /// An ADIS16405 reset (a power glitch).
+    ImuReset {
+        /// When, s.
+        start_s: f64,
+        /// Time the device does not answer, s.
+        duration_s: f64,
+    },
+    /// Missed ADIS16405 samples.
+    ImuMissedReady {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Probability of each sample being missed.
+        probability: f64,
+    },
+    /// Sample-period jitter.
+    ImuJitter {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// 1σ offset of each sample interval's end, s.
+        sigma_s: f64,
+    },
+    /// A gyro clipping below the rates flown.
+    GyroSaturation {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Clip level, °/s.
+        limit_deg_s: f64,
+    },
+    /// Bit errors on the ADIS16405's MISO line.
+    SpiBitFlips {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Probability of each bit being flipped.
+        ber: f64,
+    },
+    /// The sunlit Earth seen by a sun sensor.
+    SunAlbedo {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Which sensor, 0 or 1.
+        sensor: u8,
+        /// The Earth's weight against the Sun's (Sun = 1).
+        ratio: f64,
+    },
+    /// Star-tracker Sun and Earth-limb exclusion.
+    StarExclusion {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+        /// Sun exclusion half-angle, deg.
+        sun_deg: f64,
+        /// Earth-limb exclusion angle above the limb, deg.
+        earth_limb_deg: f64,
+    },
 }
 
 impl Fault {
@@ -207,8 +317,76 @@ impl Fault {
                 start_s,
                 duration_s,
                 ..
+            }
+            | Fault::NspDuplicate {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::NspSplit {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::NspLate {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::NspWrongAddress {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::ImuReset {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::ImuMissedReady {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::ImuJitter {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::GyroSaturation {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::SpiBitFlips {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::SunAlbedo {
+                start_s,
+                duration_s,
+                ..
+            }
+            | Fault::StarExclusion {
+                start_s,
+                duration_s,
+                ..
             } => (start_s, duration_s),
         }
+    }
+
+    /// A fault of the NSP bus (applied by [`crate::wire::nsp::BusNoise`]).
+    pub fn on_nsp_bus(&self) -> bool {
+        matches!(
+            self,
+            Fault::UartBitFlips { .. }
+                | Fault::NspDrop { .. }
+                | Fault::NspDuplicate { .. }
+                | Fault::NspSplit { .. }
+                | Fault::NspLate { .. }
+                | Fault::NspWrongAddress { .. }
+        )
     }
 
     /// Active at `t`.
@@ -233,6 +411,17 @@ impl Fault {
             Fault::GyroBiasStep { .. } => "gyro_bias_step",
             Fault::UartBitFlips { .. } => "uart_bit_flips",
             Fault::NspDrop { .. } => "nsp_drop",
+            Fault::NspDuplicate { .. } => "nsp_duplicate",
+            Fault::NspSplit { .. } => "nsp_split",
+            Fault::NspLate { .. } => "nsp_late",
+            Fault::NspWrongAddress { .. } => "nsp_wrong_address",
+            Fault::ImuReset { .. } => "imu_reset",
+            Fault::ImuMissedReady { .. } => "imu_missed_ready",
+            Fault::ImuJitter { .. } => "imu_jitter",
+            Fault::GyroSaturation { .. } => "gyro_saturation",
+            Fault::SpiBitFlips { .. } => "spi_bit_flips",
+            Fault::SunAlbedo { .. } => "sun_albedo",
+            Fault::StarExclusion { .. } => "star_exclusion",
         }
     }
 
@@ -253,7 +442,11 @@ impl Fault {
             }
         };
         match *self {
-            Fault::SunDead { sensor, .. } | Fault::SunBlind { sensor, .. } if sensor > 1 => {
+            Fault::SunDead { sensor, .. }
+            | Fault::SunBlind { sensor, .. }
+            | Fault::SunAlbedo { sensor, .. }
+                if sensor > 1 =>
+            {
                 Err(format!("{}: sensor must be 0 or 1", self.kind()))
             }
             Fault::MagStuckAxis { axis, .. } if axis > 2 => {
@@ -266,7 +459,33 @@ impl Fault {
                 Err("mag_spike: every_s must be > 0".into())
             }
             Fault::UartBitFlips { ber, .. } => prob(ber, "ber"),
-            Fault::NspDrop { probability, .. } => prob(probability, "probability"),
+            Fault::NspDrop { probability, .. }
+            | Fault::NspDuplicate { probability, .. }
+            | Fault::NspLate { probability, .. }
+            | Fault::NspWrongAddress { probability, .. }
+            | Fault::ImuMissedReady { probability, .. } => prob(probability, "probability"),
+            Fault::SpiBitFlips { ber, .. } => prob(ber, "ber"),
+            Fault::ImuJitter { sigma_s, .. } if !(0.0..0.01).contains(&sigma_s) => {
+                Err("imu_jitter: sigma_s must be in [0, 0.01) s".into())
+            }
+            Fault::GyroSaturation { limit_deg_s, .. }
+                if limit_deg_s.is_nan() || limit_deg_s <= 0.0 =>
+            {
+                Err("gyro_saturation: limit_deg_s must be > 0".into())
+            }
+            Fault::SunAlbedo { ratio, .. } if !(ratio >= 0.0 && ratio.is_finite()) => {
+                Err("sun_albedo: ratio must be ≥ 0".into())
+            }
+            Fault::StarExclusion {
+                sun_deg,
+                earth_limb_deg,
+                ..
+            } if !((0.0..=180.0).contains(&sun_deg) && (0.0..=90.0).contains(&earth_limb_deg)) => {
+                Err(
+                    "star_exclusion: sun_deg must be in [0, 180] and earth_limb_deg in [0, 90]"
+                        .into(),
+                )
+            }
             _ => Ok(()),
         }
     }

@@ -45,12 +45,14 @@ pub fn nsp_bus(
     suns: [Ss411Device; 2],
     star: StarDevice,
     noise: Option<crate::wire::nsp::BusNoise>,
+    protocol: crate::wire::ProtocolLog,
 ) -> SimBus {
     let [a, b] = suns;
     let mut uart = NspUart::new(NspBus {
         devices: vec![Box::new(a), Box::new(b), Box::new(star)],
     });
     uart.noise = noise;
+    uart.protocol = protocol;
     RefCell::new(uart)
 }
 

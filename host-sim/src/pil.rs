@@ -309,7 +309,13 @@ impl Pil {
         // Unix socket's buffer fills after a few hundred of them, which would stop the
         // emulated core in the middle of a write.
         tm.set_nonblocking(true).map_err(SimError::Io)?;
-        let bus = onboard::nsp_bus(devices.suns, devices.star, devices.bus_noise).into_inner();
+        let bus = onboard::nsp_bus(
+            devices.suns,
+            devices.star,
+            devices.bus_noise,
+            devices.protocol.clone(),
+        )
+        .into_inner();
         let mut board = Pil {
             child,
             output,
@@ -548,6 +554,7 @@ impl Pil {
                 Owned::Delay(ns) => Operation::DelayNs(*ns),
             })
             .collect();
+        // A refused transaction is in the run's protocol log, which ends the run.
         let _ = self.imu.transaction(&mut ops);
         drop(ops);
         let mut reply = Vec::new();

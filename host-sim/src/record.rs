@@ -28,6 +28,9 @@ pub enum SimError {
     /// The emulated board (processor in the loop) could not be started or stopped
     /// answering.
     Pil(String),
+    /// A device model received something a correct driver never sends
+    /// ([`crate::wire::ProtocolLog`]).
+    Protocol(String),
 }
 
 impl std::fmt::Display for SimError {
@@ -39,6 +42,7 @@ impl std::fmt::Display for SimError {
             SimError::Field(s) => write!(f, "field model: {s}"),
             SimError::Io(e) => write!(f, "output: {e}"),
             SimError::Pil(s) => write!(f, "processor in the loop: {s}"),
+            SimError::Protocol(s) => write!(f, "protocol violation at the device: {s}"),
         }
     }
 }

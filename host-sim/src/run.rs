@@ -115,7 +115,12 @@ pub fn run_observed(
         n_steps,
     } = Start::new(sc, opts.seed)?;
     let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
-    let bus = onboard::nsp_bus(devices.suns, devices.star, devices.bus_noise);
+    let bus = onboard::nsp_bus(
+        devices.suns,
+        devices.star,
+        devices.bus_noise,
+        devices.protocol.clone(),
+    );
     let hw = onboard::hardware(sc, devices.imu, &bus, setup);
     let mut craft = OnHost::new(onboard::app(sc)?, hw);
     fly(sc, opts, world, inst, n_steps, &mut craft, observer)
@@ -199,6 +204,9 @@ pub fn fly(
             craft.gps(&bytes);
         }
         let tick = craft.tick(now, &mut downlink)?;
+        if let Some(v) = inst.protocol.first() {
+            return Err(SimError::Protocol(format!("t = {t:.2} s: {v}")));
+        }
         let statuses = ground.status_packets;
         ground.receive(&downlink);
         downlink.clear();

@@ -4,7 +4,9 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
+use host_sim::devices::rng_for;
 use host_sim::run::NoDelay;
+use host_sim::wire::ProtocolLog;
 use host_sim::wire::adis::{AdisDevice, AdisFeed, AdisInputs};
 use host_sim::wire::nsp::NspUart;
 use host_sim::wire::ss411::{Ss411Device, SunScene};
@@ -16,10 +18,14 @@ use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConf
 #[test]
 fn adis16405_round_trip_within_one_lsb_in_every_range() {
     let feed = Rc::new(RefCell::new(AdisFeed::default()));
-    let mut imu = Adis16405::new(AdisDevice::new(feed.clone()), NoDelay, Timing::default())
-        .verify()
-        .map_err(|(_, e)| e)
-        .unwrap();
+    let mut imu = Adis16405::new(
+        AdisDevice::new(feed.clone(), ProtocolLog::default(), rng_for(1, 10)),
+        NoDelay,
+        Timing::default(),
+    )
+    .verify()
+    .map_err(|(_, e)| e)
+    .unwrap();
     // Power-on range is ±300 °/s.
     assert_eq!(imu.gyro_range(), GyroRange::Dps300);
     for (range, lsb_deg) in [

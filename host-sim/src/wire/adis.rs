@@ -2,10 +2,12 @@
 //! writes, and burst reads of twelve output words (datasheet Rev. B facts).
 
 use std::cell::RefCell;
-use std::convert::Infallible;
 use std::rc::Rc;
 
-use embedded_hal::spi::{ErrorType, Operation, SpiDevice};
+use embedded_hal::spi::{ErrorKind, ErrorType, Operation, SpiDevice};
+use rand::rngs::StdRng;
+
+use super::ProtocolLog;
 
 const PROD_ID: usize = 0x56;
 const SENS_AVG: usize = 0x38;
@@ -27,13 +29,35 @@ pub struct AdisInputs {
     pub temperature_c: f64,
 }
 
-/// The simulator's side of the device: a new sample, and whether it has been read.
+/// The simulator's side of the device: a new sample, and whether it has been read;
+/// the device faults active now.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct AdisFeed {
     /// The sample the next burst returns.
     pub inputs: AdisInputs,
     /// Not yet read (sets ND).
     pub fresh: bool,
+    /// Reset the device (a power glitch): the registers go back to their power-on
+    /// values and DIAG_STAT reports the supply low. Cleared by the device.
+    pub reset: bool,
+    /// The device does not drive MISO (booting after a reset): every byte reads 0 and
+    /// writes are lost.
+    pub silent: bool,
+    /// Probability of each MISO bit being flipped.
+    pub spi_ber: f64,
+    /// The sensing element's range, °/s, when below the configured one: rates beyond
+    /// it are clipped and flagged over-range.
+    pub saturate_deg_s: Option<f64>,
+}
+
+/// What the device model answers an operation it has no use for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Unexpected;
+
+impl embedded_hal::spi::Error for Unexpected {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::Other
+    }
 }
 
 /// The device.
@@ -44,6 +68,10 @@ pub struct AdisDevice {
     feed: Rc<RefCell<AdisFeed>>,
     /// Register writes received, for tests.
     pub writes: u32,
+    /// Bits flipped on MISO so far.
+    pub flipped: u64,
+    protocol: ProtocolLog,
+    rng: StdRng,
 }
 
 fn code(value: f64, lsb: f64, bits: u32) -> u16 {
@@ -55,12 +83,17 @@ fn code(value: f64, lsb: f64, bits: u32) -> u16 {
 impl AdisDevice {
     /// Power-on register values: PROD_ID 16405, SENS_AVG 0x0402 (±300 °/s, 4 taps),
     /// SMPL_PRD 0x0001, MSC_CTRL 0x0006.
-    pub fn new(feed: Rc<RefCell<AdisFeed>>) -> Self {
+    /// `protocol` records operations a correct driver never sends; `rng` draws the
+    /// MISO bit errors.
+    pub fn new(feed: Rc<RefCell<AdisFeed>>, protocol: ProtocolLog, rng: StdRng) -> Self {
         let mut d = AdisDevice {
             regs: [0; 64],
             latched: 0,
             feed,
             writes: 0,
+            flipped: 0,
+            protocol,
+            rng,
         };
         d.reset();
         d
@@ -103,7 +136,11 @@ impl AdisDevice {
             (nd, f.inputs)
         };
         let lsb = self.gyro_lsb_deg_s();
-        let range = self.gyro_range_deg_s();
+        let sat = self.feed.borrow().saturate_deg_s;
+        let range = self.gyro_range_deg_s().min(sat.unwrap_or(f64::INFINITY));
+        if i.gyro_rad_s.iter().any(|g| g.to_degrees().abs() > range) {
+            self.regs[DIAG_STAT / 2] |= 1 << 4;
+        }
         let mut w = [0u16; 12];
         w[0] = code(5.0, 2.418e-3, 15) & 0x3FFF; // 5.0 V supply, 14-bit unsigned
         for k in 0..3 {
@@ -126,7 +163,13 @@ impl AdisDevice {
     fn write_byte(&mut self, addr: usize, byte: u8) {
         self.writes += 1;
         let reg = addr / 2;
-        if reg >= self.regs.len() {
+        // Writable: offsets, calibration and control 0x1A–0x3B, GLOB_CMD, the alarm
+        // registers and AUX_DAC 0x40–0x4B; the outputs, DIAG_STAT and PROD_ID are not.
+        if !((0x1A..0x3C).contains(&addr) || (0x3E..0x4C).contains(&addr)) {
+            self.protocol.violation(
+                "ADIS16405",
+                format!("write to read-only register 0x{addr:02X}"),
+            );
             return;
         }
         let v = &mut self.regs[reg];
@@ -155,11 +198,12 @@ impl AdisDevice {
 }
 
 impl ErrorType for AdisDevice {
-    type Error = Infallible;
+    type Error = Unexpected;
 }
 
 impl AdisDevice {
-    /// Fill `r` with the burst words from byte `pos` on, or with the latched register.
+    /// Fill `r` with the burst words from byte `pos` on, or with the latched register;
+    /// MISO bit errors on top.
     fn answer(&mut self, r: &mut [u8], burst: Option<[u16; 12]>, pos: &mut usize) {
         if let Some(words) = burst {
             for b in r.iter_mut() {
@@ -177,45 +221,115 @@ impl AdisDevice {
                 *b = x;
             }
         }
+        let ber = self.feed.borrow().spi_ber;
+        if ber > 0.0 {
+            for b in r.iter_mut() {
+                for bit in 0..8 {
+                    if rand::Rng::gen_bool(&mut self.rng, ber) {
+                        *b ^= 1 << bit;
+                        self.flipped += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    /// A two-byte command frame: a register write or the address of the next read.
+    fn command(&mut self, w: &[u8]) {
+        if w[0] & 0x80 != 0 {
+            self.write_byte(usize::from(w[0] & 0x7F), w[1]);
+        } else {
+            self.latched = usize::from(w[0] & 0x7F);
+        }
+    }
+
+    fn unexpected(&self, what: String) -> Unexpected {
+        self.protocol.violation("ADIS16405", what);
+        Unexpected
     }
 }
 
 impl SpiDevice for AdisDevice {
-    fn transaction(&mut self, ops: &mut [Operation<'_, u8>]) -> Result<(), Infallible> {
+    /// The frames the datasheet defines, 16 bits each: a register read (address with
+    /// bit 7 clear) or write (bit 7 set, one byte), the burst command 0x3E00 followed
+    /// by the twelve words with zeros going out; delays between frames. Anything else
+    /// — a frame of another length, a burst read past its words or with data going
+    /// out, an in-place transfer — is recorded as a violation and refused.
+    fn transaction(&mut self, ops: &mut [Operation<'_, u8>]) -> Result<(), Unexpected> {
+        {
+            let mut f = self.feed.borrow_mut();
+            if std::mem::take(&mut f.reset) {
+                drop(f);
+                self.reset();
+                // A brown-out: the supply-low flag is what DIAG_STAT shows after it.
+                self.regs[DIAG_STAT / 2] = 1;
+                self.latched = 0;
+            }
+        }
+        let silent = self.feed.borrow().silent;
         let mut burst: Option<[u16; 12]> = None;
         let mut pos = 0usize;
         for op in ops.iter_mut() {
             match op {
-                Operation::Write(w) if w.len() >= 2 && w[0] == 0x3E && w[1] == 0x00 => {
-                    burst = Some(self.burst_words());
+                Operation::Write(w) if w.len() != 2 => {
+                    return Err(self.unexpected(format!("{}-byte write frame", w.len())));
                 }
-                Operation::Write(w) if w.len() >= 2 => {
-                    if w[0] & 0x80 != 0 {
-                        self.write_byte(usize::from(w[0] & 0x7F), w[1]);
-                    } else {
-                        self.latched = usize::from(w[0] & 0x7F);
-                    }
+                Operation::Write(_) if burst.is_some() => {
+                    return Err(self.unexpected("a write inside a burst read".into()));
                 }
+                Operation::Write(w) if w[0] == 0x3E && w[1] == 0x00 => {
+                    burst = Some(if silent { [0; 12] } else { self.burst_words() });
+                }
+                Operation::Write(_) if silent => {}
+                Operation::Write(w) => self.command(w),
                 // Full duplex: what goes out while the answer comes back is the next
                 // command (a driver sends 0x0000, a read of register 0, while it reads).
                 Operation::Transfer(r, w) => {
-                    self.answer(r, burst, &mut pos);
-                    if burst.is_none() && w.len() >= 2 {
-                        if w[0] & 0x80 != 0 {
-                            self.write_byte(usize::from(w[0] & 0x7F), w[1]);
-                        } else {
-                            self.latched = usize::from(w[0] & 0x7F);
+                    if r.len() != w.len() {
+                        return Err(self.unexpected(format!(
+                            "transfer of {} bytes in, {} out",
+                            r.len(),
+                            w.len()
+                        )));
+                    }
+                    if burst.is_some() {
+                        if pos + r.len() > 24 || w.iter().any(|&b| b != 0) {
+                            return Err(self.unexpected(format!(
+                                "burst read of bytes {pos}..{} (24 exist) or with data out",
+                                pos + r.len()
+                            )));
                         }
+                    } else if r.len() != 2 {
+                        return Err(self.unexpected(format!("{}-byte read frame", r.len())));
+                    }
+                    if silent {
+                        r.fill(0);
+                        continue;
+                    }
+                    self.answer(r, burst, &mut pos);
+                    if burst.is_none() {
+                        self.command(w);
                     }
                 }
                 Operation::Read(r) => {
+                    if (burst.is_some() && pos + r.len() > 24) || (burst.is_none() && r.len() != 2)
+                    {
+                        return Err(self.unexpected(format!("{}-byte read", r.len())));
+                    }
+                    if silent {
+                        r.fill(0);
+                        continue;
+                    }
                     self.answer(r, burst, &mut pos);
                     // The read frame itself clocks in zeros: FLASH_CNT is latched next.
                     if burst.is_none() {
                         self.latched = 0;
                     }
                 }
-                _ => {}
+                Operation::TransferInPlace(_) => {
+                    return Err(self.unexpected("in-place transfer".into()));
+                }
+                Operation::DelayNs(_) => {}
             }
         }
         Ok(())

@@ -10,3 +10,36 @@ pub mod gps;
 pub mod nsp;
 pub mod ss411;
 pub mod star;
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+/// What the device models saw that a correct driver never sends: an SPI operation the
+/// ADIS16405 protocol has no place for, an NSP command a device does not implement, a
+/// frame to an address nobody on the bus has. Shared by every device of a run; the
+/// run fails with the first entry ([`crate::record::SimError::Protocol`]), so a driver
+/// that starts sending something unexpected fails its tests instead of being ignored.
+#[derive(Debug, Clone, Default)]
+pub struct ProtocolLog(Rc<RefCell<Vec<String>>>);
+
+impl ProtocolLog {
+    /// Record one violation by `device`.
+    pub fn violation(&self, device: &str, what: impl std::fmt::Display) {
+        self.0.borrow_mut().push(format!("{device}: {what}"));
+    }
+
+    /// The first violation recorded, if any.
+    pub fn first(&self) -> Option<String> {
+        self.0.borrow().first().cloned()
+    }
+
+    /// Violations recorded.
+    pub fn len(&self) -> usize {
+        self.0.borrow().len()
+    }
+
+    /// None recorded.
+    pub fn is_empty(&self) -> bool {
+        self.0.borrow().is_empty()
+    }
+}

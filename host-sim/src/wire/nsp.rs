@@ -110,8 +110,8 @@ impl Responder for NspBus {
     }
 }
 
-/// Bit errors and lost replies on the bus while faults are active
-/// ([`crate::faults::Fault::UartBitFlips`], [`crate::faults::Fault::NspDrop`]).
+/// Bus faults while active ([`crate::faults::Fault::on_nsp_bus`]): bit errors, lost,
+/// duplicated, split and late replies, replies from the wrong address.
 #[derive(Debug)]
 pub struct BusNoise {
     /// The faults (others are ignored).
@@ -124,6 +124,8 @@ pub struct BusNoise {
     pub flipped: u64,
     /// Replies lost so far.
     pub dropped: u64,
+    /// Bytes of late replies, delivered when the host next writes.
+    pub late: Vec<u8>,
 }
 
 impl BusNoise {
@@ -144,11 +146,14 @@ impl BusNoise {
         })
     }
 
-    fn drop_probability(&self) -> f64 {
-        self.active_max(|f| match f {
-            crate::faults::Fault::NspDrop { probability, .. } => Some(*probability),
-            _ => None,
-        })
+    /// Draw whether the fault `which` picks out hits this reply.
+    fn hits(&mut self, which: impl Fn(&crate::faults::Fault) -> Option<f64>) -> bool {
+        let p = self.active_max(which);
+        p > 0.0 && rand::Rng::gen_bool(&mut self.rng, p)
+    }
+
+    fn split(&self) -> bool {
+        self.active_max(|f| matches!(f, crate::faults::Fault::NspSplit { .. }).then_some(1.0)) > 0.0
     }
 
     /// Flip each bit of `b` with the active bit-error rate.
@@ -181,6 +186,8 @@ pub struct NspUart<R> {
     in_frame: bool,
     /// Frames with a bad CRC the device received (should stay 0).
     pub bad_frames: u32,
+    /// Where requests no device on the bus implements are recorded.
+    pub protocol: super::ProtocolLog,
 }
 
 impl<R: Responder> NspUart<R> {
@@ -194,6 +201,7 @@ impl<R: Responder> NspUart<R> {
             escaped: false,
             in_frame: false,
             bad_frames: 0,
+            protocol: super::ProtocolLog::default(),
         }
     }
 
@@ -232,12 +240,22 @@ impl<R: Responder> NspUart<R> {
         }
     }
 
+    /// A request for nobody, or one its device does not implement (it NACKs only
+    /// those), is a protocol violation, unless bit errors are being injected (a frame
+    /// corrupted into another with a good CRC is then possible, if rare).
     fn handle(&mut self, f: &[u8]) {
         if f.len() < 5 || crc(f) != 0 {
             self.bad_frames += 1;
             return;
         }
+        let noisy = self.noise.as_ref().is_some_and(|n| n.ber() > 0.0);
+        let strict = |uart: &Self, what: String| {
+            if !noisy {
+                uart.protocol.violation("NSP bus", what);
+            }
+        };
         if !self.device.answers(f[0]) {
+            strict(self, format!("frame to 0x{:02X}: no device there", f[0]));
             return;
         }
         let req = Request {
@@ -247,24 +265,70 @@ impl<R: Responder> NspUart<R> {
             data: f[3..f.len() - 2].to_vec(),
         };
         if req.mcf & MCF_POLL == 0 {
+            strict(
+                self,
+                format!("frame to 0x{:02X} without the poll bit", req.dest),
+            );
             return;
         }
-        if let Some((ack, data)) = self.device.respond(&req) {
-            if let Some(n) = self.noise.as_mut() {
-                let p = n.drop_probability();
-                if p > 0.0 && rand::Rng::gen_bool(&mut n.rng, p) {
-                    n.dropped += 1;
-                    return;
-                }
-            }
-            let mcf = (req.mcf & 0x1F) | if ack { MCF_ACK } else { 0 };
-            let start = self.rx.len();
+        let Some((ack, data)) = self.device.respond(&req) else {
+            return;
+        };
+        if !ack {
+            strict(
+                self,
+                format!(
+                    "0x{:02X} refused command 0x{:02X} with data {:02X?}",
+                    req.dest,
+                    req.mcf & 0x1F,
+                    req.data
+                ),
+            );
+        }
+        let mcf = (req.mcf & 0x1F) | if ack { MCF_ACK } else { 0 };
+        let Some(n) = self.noise.as_mut() else {
             push_frame(&mut self.rx, req.src, req.dest, mcf, &data);
-            if let Some(n) = self.noise.as_mut() {
-                for b in self.rx.iter_mut().skip(start) {
-                    *b = n.corrupt(*b);
-                }
-            }
+            return;
+        };
+        use crate::faults::Fault as F;
+        if n.hits(|f| match f {
+            F::NspDrop { probability, .. } => Some(*probability),
+            _ => None,
+        }) {
+            n.dropped += 1;
+            return;
+        }
+        let src = if n.hits(|f| match f {
+            F::NspWrongAddress { probability, .. } => Some(*probability),
+            _ => None,
+        }) {
+            req.dest.wrapping_add(1)
+        } else {
+            req.dest
+        };
+        let copies = if n.hits(|f| match f {
+            F::NspDuplicate { probability, .. } => Some(*probability),
+            _ => None,
+        }) {
+            2
+        } else {
+            1
+        };
+        let late = n.hits(|f| match f {
+            F::NspLate { probability, .. } => Some(*probability),
+            _ => None,
+        });
+        let mut bytes = VecDeque::new();
+        for _ in 0..copies {
+            push_frame(&mut bytes, req.src, src, mcf, &data);
+        }
+        for b in bytes.iter_mut() {
+            *b = n.corrupt(*b);
+        }
+        if late {
+            n.late.extend(bytes);
+        } else {
+            self.rx.extend(bytes);
         }
     }
 }
@@ -275,6 +339,11 @@ impl<R> embedded_io::ErrorType for NspUart<R> {
 
 impl<R: Responder> embedded_io::Write for NspUart<R> {
     fn write(&mut self, buf: &[u8]) -> Result<usize, Infallible> {
+        // A late reply to the last exchange arrives now, after the driver has given up
+        // on it and cleared its receiver.
+        if let Some(n) = self.noise.as_mut() {
+            self.rx.extend(n.late.drain(..));
+        }
         for &b in buf {
             let b = match self.noise.as_mut() {
                 Some(n) => n.corrupt(b),
@@ -292,7 +361,14 @@ impl<R: Responder> embedded_io::Write for NspUart<R> {
 
 impl<R: Responder> embedded_io::Read for NspUart<R> {
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, Infallible> {
-        let n = buf.len().min(self.rx.len());
+        let mut n = buf.len().min(self.rx.len());
+        // Split replies: each read takes part of what has arrived.
+        if n > 1
+            && let Some(noise) = self.noise.as_mut()
+            && noise.split()
+        {
+            n = rand::Rng::gen_range(&mut noise.rng, 1..=n);
+        }
         for (slot, b) in buf.iter_mut().zip(self.rx.drain(..n)) {
             *slot = b;
         }
@@ -356,8 +432,11 @@ mod tests {
             let r = replies(&mut uart);
             if dest == 0x44 {
                 assert!(r.is_empty(), "nobody at 0x44 answers");
+                // …and the frame is a protocol violation the run fails on.
+                assert_eq!(uart.protocol.len(), 1);
                 continue;
             }
+            assert!(uart.protocol.is_empty());
             // One reply, from the device addressed, to the host, carrying its address.
             assert_eq!(r.len(), 1);
             let f = &r[0];
