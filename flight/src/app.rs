@@ -234,6 +234,9 @@ pub struct FlightApp<const H: usize = 32> {
     star_polls_locked: u32,
     last_star_fused_us: Option<u64>,
     last_gyro: [f32; 3],
+    /// The last good gyro sample, while no more than `imu_fault_limit` reads have
+    /// failed since: what the estimate coasts on through refused samples.
+    coast_gyro: Option<[f32; 3]>,
     imu_faults_in_row: u16,
     counters: Counters,
     gps: novatel::Decoder,
@@ -273,6 +276,7 @@ impl<const H: usize> FlightApp<H> {
             star_polls_locked: 0,
             last_star_fused_us: None,
             last_gyro: [0.0; 3],
+            coast_gyro: None,
             imu_faults_in_row: 0,
             counters: Counters::default(),
             gps: novatel::Decoder::new(),
@@ -450,13 +454,22 @@ impl<const H: usize> FlightApp<H> {
                 }
                 self.imu_faults_in_row = self.imu_faults_in_row.saturating_add(1);
                 if self.imu_faults_in_row >= self.cfg.imu_fault_limit {
+                    self.coast_gyro = None;
                     self.filter.forget();
                     self.set_mode(Mode::WaitImu);
+                } else if let Some(g) = self.coast_gyro
+                    && self.filter.is_initialised()
+                {
+                    // Coast on the last good rate, so the estimate sent down stays
+                    // current (a tumbling spacecraft turns degrees a tick); the next good
+                    // sample covers only its own interval.
+                    summary.propagated = self.filter.propagate(g, now_us).is_ok();
                 }
                 return summary;
             }
         };
         self.last_gyro = reading.gyro_rad_s;
+        self.coast_gyro = Some(reading.gyro_rad_s);
         self.offered.clear();
         let running = self.filter.is_initialised() && !self.filter.reinit_requested();
         if running {
@@ -868,6 +881,7 @@ impl<const H: usize> FlightApp<H> {
                 .uplink(&r_m, &v_m_s, epoch_gps_s)
                 .map_err(|_| Reject::OutOfRange)?,
             Command::ResetFilter => {
+                self.coast_gyro = None;
                 self.filter.forget();
                 self.pending_star = None;
                 self.pending_sun.clear();
@@ -877,6 +891,7 @@ impl<const H: usize> FlightApp<H> {
             }
             Command::SetMode(m) => match m {
                 Mode::Boot | Mode::WaitImu => {
+                    self.coast_gyro = None;
                     self.filter.forget();
                     self.hold_coarse = false;
                     self.set_mode(Mode::WaitImu);

@@ -18,7 +18,10 @@ pub const TARGETS: [(&str, &[&str]); 3] = [
         ],
     ),
     ("ekf-core", &["filter_api"]),
-    ("flight", &["link_stream", "pil_link", "app_inputs"]),
+    (
+        "flight",
+        &["link_stream", "pil_link", "app_inputs", "imu_port"],
+    ),
 ];
 
 /// How long each target runs.
