@@ -88,7 +88,11 @@ fuzz_target!(|data: &[u8]| {
         }
         for _ in 0..50 {
             if let Ok(r) = imu.read() {
-                assert!(r.gyro_rad_s.iter().all(|g| g.is_finite() && g.abs() <= full_scale));
+                assert!(
+                    r.gyro_rad_s
+                        .iter()
+                        .all(|g| g.is_finite() && g.abs() <= full_scale)
+                );
                 assert!(r.mag_t.iter().all(|m| m.is_finite()));
             }
         }
