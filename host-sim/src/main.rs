@@ -152,6 +152,27 @@ enum Command {
         /// Skip the plots.
         #[arg(long)]
         no_plots: bool,
+        /// Fly only shard I of N (0-based) of the runs and write OUT/shard-I-of-N.cbor,
+        /// a partial result for `merge`; e.g. `--shard 3/16` in task 3 of a 16-task
+        /// job array.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<host_sim::montecarlo::Shard>,
+        /// Worker threads (default: every core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Combine the partial results of `montecarlo --shard` into the montecarlo.csv,
+    /// montecarlo.json and plots one machine flying every run would have written.
+    Merge {
+        /// Partial result files, or folders holding shard-*.cbor.
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out-mc")]
+        out: PathBuf,
+        /// Skip the plots.
+        #[arg(long)]
+        no_plots: bool,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -239,12 +260,46 @@ fn print_table(s: &Summary) {
     );
 }
 
-fn print_aggregate(a: &host_sim::montecarlo::Aggregate, name: &str) {
+/// Write a Monte Carlo's files and print its table.
+fn finish_mc(
+    out: &std::path::Path,
+    mc: &host_sim::montecarlo::MonteCarlo,
+    no_plots: bool,
+    name: &str,
+) -> ExitCode {
+    if let Err(e) = host_sim::montecarlo::write(out, mc) {
+        eprintln!("host-sim: writing {}: {e}", out.display());
+        return ExitCode::FAILURE;
+    }
+    if !no_plots && let Err(e) = host_sim::plots::plot_mc(out, mc) {
+        eprintln!("host-sim: plots: {e}");
+        return ExitCode::FAILURE;
+    }
+    print_aggregate(&mc.aggregate, name, mc.wall_s);
+    println!(
+        "wrote {}/montecarlo.csv, montecarlo.json{}",
+        out.display(),
+        if no_plots {
+            ""
+        } else {
+            ", mc_errors.png, mc_nees.png"
+        }
+    );
+    ExitCode::SUCCESS
+}
+
+fn print_aggregate(a: &host_sim::montecarlo::Aggregate, name: &str, wall_s: f64) {
     let thesis = host_sim::scenario::thesis_rms_deg(name);
     println!(
         "{} runs of {} (master seed {}), {:.1} runs/min",
-        a.runs, a.scenario, a.master_seed, a.runs_per_minute
+        a.runs,
+        a.scenario,
+        a.master_seed,
+        a.runs as f64 / wall_s.max(1e-9) * 60.0
     );
+    for f in &a.failures {
+        println!("run {} (seed {}) failed: {}", f.index, f.seed, f.error);
+    }
     println!(
         "{:<6} {:>12} {:>12} {:>12} {:>12} {:>10}",
         "axis", "mean RMS", "95th pct", "thesis", "mean 1σ", "in 3σ"
@@ -371,6 +426,8 @@ fn main() -> ExitCode {
             duration,
             init_error_deg,
             no_plots,
+            shard,
+            threads,
         } => {
             let mut sc = match load(&scenario, &config) {
                 Ok(s) => s.with_duration(duration),
@@ -382,32 +439,71 @@ fn main() -> ExitCode {
             if let Some(e) = init_error_deg {
                 sc.filter.initial_error_deg = e;
             }
-            let mc = match host_sim::montecarlo::monte_carlo(&sc, runs, seed, 20, true) {
+            if let Some(shard) = shard {
+                let part = match host_sim::montecarlo::run_shard(
+                    &sc,
+                    runs as u64,
+                    seed,
+                    shard,
+                    threads,
+                    true,
+                ) {
+                    Ok(p) => p,
+                    Err(e) => {
+                        eprintln!("host-sim: {e}");
+                        return ExitCode::FAILURE;
+                    }
+                };
+                let failed = part.outcomes.iter().filter(|o| o.result.is_err()).count();
+                return match part.write(&out) {
+                    Ok(path) => {
+                        println!(
+                            "shard {}/{}: runs {:?} of {runs}, {failed} failed, {:.1} s; wrote {}",
+                            shard.index,
+                            shard.count,
+                            shard.indices(runs as u64),
+                            part.wall_s,
+                            path.display()
+                        );
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => {
+                        eprintln!("host-sim: writing {}: {e}", out.display());
+                        ExitCode::FAILURE
+                    }
+                };
+            }
+            let every = host_sim::montecarlo::sample_every(&sc);
+            let mc =
+                match host_sim::montecarlo::monte_carlo_on(&sc, runs, seed, every, threads, true) {
+                    Ok(m) => m,
+                    Err(e) => {
+                        eprintln!("host-sim: {e}");
+                        return ExitCode::FAILURE;
+                    }
+                };
+            finish_mc(&out, &mc, no_plots, sc.name.as_str())
+        }
+        Command::Merge {
+            paths,
+            out,
+            no_plots,
+        } => {
+            let parts = host_sim::montecarlo::partial_files(&paths).and_then(|files| {
+                files
+                    .iter()
+                    .map(|f| host_sim::montecarlo::Partial::read(f))
+                    .collect::<Result<Vec<_>, _>>()
+            });
+            let mc = match parts.and_then(host_sim::montecarlo::merge) {
                 Ok(m) => m,
                 Err(e) => {
-                    eprintln!("host-sim: {e}");
+                    eprintln!("host-sim: merge: {e}");
                     return ExitCode::FAILURE;
                 }
             };
-            if let Err(e) = host_sim::montecarlo::write(&out, &mc) {
-                eprintln!("host-sim: writing {}: {e}", out.display());
-                return ExitCode::FAILURE;
-            }
-            if !no_plots && let Err(e) = host_sim::plots::plot_mc(&out, &mc) {
-                eprintln!("host-sim: plots: {e}");
-                return ExitCode::FAILURE;
-            }
-            print_aggregate(&mc.aggregate, sc.name.as_str());
-            println!(
-                "wrote {}/montecarlo.csv, montecarlo.json{}",
-                out.display(),
-                if no_plots {
-                    ""
-                } else {
-                    ", mc_errors.png, mc_nees.png"
-                }
-            );
-            ExitCode::SUCCESS
+            let name = mc.aggregate.scenario.clone();
+            finish_mc(&out, &mc, no_plots, &name)
         }
         Command::Campaign {
             seeds,

@@ -1,11 +1,11 @@
 //! Monte Carlo: the same scenario over many seeds, in parallel, with consistency tests.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::run::{RunOptions, Series, SimError, Summary, run};
 use crate::scenario::Scenario;
@@ -49,7 +49,7 @@ pub struct Aggregate {
     pub scenario: String,
     /// Master seed.
     pub master_seed: u64,
-    /// Runs.
+    /// Runs that gave a result.
     pub runs: usize,
     /// Mean per-axis RMS attitude error, deg.
     pub rms_mean_deg: [f64; 3],
@@ -67,12 +67,10 @@ pub struct Aggregate {
     pub nees_time_fraction_inside: f64,
     /// The tests.
     pub tests: Vec<Test>,
-    /// All tests passed.
+    /// All tests passed and no run failed.
     pub pass: bool,
-    /// Wall time, s.
-    pub wall_s: f64,
-    /// Runs per minute.
-    pub runs_per_minute: f64,
+    /// Runs that failed, with their seeds and errors (not in the statistics).
+    pub failures: Vec<Failure>,
 }
 
 /// Everything a Monte Carlo produced.
@@ -88,6 +86,9 @@ pub struct MonteCarlo {
     pub nees_series: Vec<(f64, f64)>,
     /// The band of `nees_series`.
     pub nees_band: (f64, f64),
+    /// Wall time, s (the shards' sum after a merge); not in `montecarlo.json`, so
+    /// that a merged set's files equal one machine's.
+    pub wall_s: f64,
 }
 
 /// Each run's series trimmed to the latest common start time and the shortest common
@@ -120,17 +121,47 @@ fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
     v[idx.min(v.len() - 1)]
 }
 
-/// Run `n` seeds of `sc` on all cores, sampling each run's series every `every` steps.
-pub fn monte_carlo(
+/// The series sampling interval in steps: 1 Hz at the scenario's step.
+pub fn sample_every(sc: &Scenario) -> usize {
+    ((1.0 / sc.step_s).round() as usize).max(1)
+}
+
+/// One run of a set: its index, seed, and what it gave or why it failed.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunOutcome {
+    /// Index in the set (0-based).
+    pub index: u64,
+    /// The run's seed ([`run_seed`] of the master seed and the index).
+    pub seed: u64,
+    /// The summary and series, or the error.
+    pub result: Result<(Summary, Series), String>,
+}
+
+/// A failed run, as `montecarlo.json` lists it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// Index in the set.
+    pub index: u64,
+    /// Seed.
+    pub seed: u64,
+    /// What went wrong.
+    pub error: String,
+}
+
+/// Fly runs `indices` of the set of `master_seed`, on `threads` threads (all cores
+/// when `None`), sampling each run's series every `every` steps. A run that fails is
+/// an outcome with its error; the others go on.
+pub fn fly_runs(
     sc: &Scenario,
-    n: usize,
+    indices: std::ops::Range<u64>,
     master_seed: u64,
     every: usize,
+    threads: Option<usize>,
     progress: bool,
-) -> Result<MonteCarlo, SimError> {
+) -> Result<Vec<RunOutcome>, SimError> {
     sc.validate().map_err(SimError::Scenario)?;
     let bar = if progress {
-        ProgressBar::new(n as u64)
+        ProgressBar::new(indices.end - indices.start)
     } else {
         ProgressBar::hidden()
     };
@@ -142,44 +173,298 @@ pub fn monte_carlo(
         .progress_chars("=> "),
     );
     bar.set_message(sc.name.clone());
-    let started = Instant::now();
-    let failed = AtomicBool::new(false);
-    let results: Vec<Result<(Summary, Series), SimError>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            if failed.load(Ordering::Relaxed) {
-                return Err(SimError::Scenario(
-                    "stopped after an earlier run failed".into(),
-                ));
-            }
-            let r = run(
-                sc,
-                RunOptions {
-                    seed: run_seed(master_seed, i as u64),
+    let fly = || -> Vec<RunOutcome> {
+        indices
+            .clone()
+            .into_par_iter()
+            .map(|i| {
+                let seed = run_seed(master_seed, i);
+                let opts = RunOptions {
+                    seed,
                     log: false,
                     series_every: every,
-                },
-            );
-            bar.inc(1);
-            match r {
-                Ok(r) => Ok((r.summary, r.series)),
-                Err(e) => {
-                    failed.store(true, Ordering::Relaxed);
-                    Err(e)
+                };
+                let r = catch_unwind(AssertUnwindSafe(|| run(sc, opts)));
+                bar.inc(1);
+                let result = match r {
+                    Ok(Ok(r)) => Ok((r.summary, r.series)),
+                    Ok(Err(e)) => Err(e.to_string()),
+                    Err(p) => Err(format!(
+                        "panicked: {}",
+                        p.downcast_ref::<&str>()
+                            .map(|s| (*s).to_string())
+                            .or_else(|| p.downcast_ref::<String>().cloned())
+                            .unwrap_or_default()
+                    )),
+                };
+                RunOutcome {
+                    index: i,
+                    seed,
+                    result,
                 }
-            }
-        })
-        .collect();
+            })
+            .collect()
+    };
+    let out = match threads {
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n.max(1))
+            .build()
+            .map_err(|e| SimError::Scenario(format!("--threads {n}: {e}")))?
+            .install(fly),
+        None => fly(),
+    };
     bar.finish();
-    let wall = started.elapsed().as_secs_f64();
-    let mut runs = Vec::with_capacity(n);
-    let mut series = Vec::with_capacity(n);
-    for r in results {
-        let (s, ser) = r?;
-        runs.push(s);
-        series.push(ser);
+    Ok(out)
+}
+
+/// Run `n` seeds of `sc` on all cores, sampling each run's series every `every` steps.
+pub fn monte_carlo(
+    sc: &Scenario,
+    n: usize,
+    master_seed: u64,
+    every: usize,
+    progress: bool,
+) -> Result<MonteCarlo, SimError> {
+    monte_carlo_on(sc, n, master_seed, every, None, progress)
+}
+
+/// [`monte_carlo`] on `threads` threads (all cores when `None`).
+pub fn monte_carlo_on(
+    sc: &Scenario,
+    n: usize,
+    master_seed: u64,
+    every: usize,
+    threads: Option<usize>,
+    progress: bool,
+) -> Result<MonteCarlo, SimError> {
+    let started = Instant::now();
+    let outcomes = fly_runs(sc, 0..n as u64, master_seed, every, threads, progress)?;
+    let mut mc = aggregate_outcomes(sc, master_seed, outcomes);
+    mc.wall_s = started.elapsed().as_secs_f64();
+    Ok(mc)
+}
+
+fn aggregate_outcomes(sc: &Scenario, master_seed: u64, outcomes: Vec<RunOutcome>) -> MonteCarlo {
+    let mut runs = Vec::with_capacity(outcomes.len());
+    let mut series = Vec::with_capacity(outcomes.len());
+    let mut failures = Vec::new();
+    for o in outcomes {
+        match o.result {
+            Ok((s, ser)) => {
+                runs.push(s);
+                series.push(ser);
+            }
+            Err(error) => failures.push(Failure {
+                index: o.index,
+                seed: o.seed,
+                error,
+            }),
+        }
     }
-    Ok(aggregate(sc, master_seed, runs, series, wall))
+    aggregate(sc, master_seed, runs, series, failures)
+}
+
+/// Which share of a set a process flies: `index` of `count` (`--shard I/N`, 0-based).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// This shard, 0 ≤ index < count.
+    pub index: u64,
+    /// Shards in the set.
+    pub count: u64,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard `{s}`: expected I/N, e.g. 0/8"))?;
+        let parse = |x: &str| {
+            x.trim()
+                .parse::<u64>()
+                .map_err(|e| format!("shard `{s}`: {e}"))
+        };
+        let (index, count) = (parse(i)?, parse(n)?);
+        if count == 0 || index >= count {
+            return Err(format!("shard `{s}`: need 0 ≤ I < N"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    /// The run indices of this shard among `runs`: a contiguous block, the blocks of
+    /// all shards covering `0..runs` once.
+    pub fn indices(&self, runs: u64) -> std::ops::Range<u64> {
+        let at = |k: u64| (u128::from(runs) * u128::from(k) / u128::from(self.count)) as u64;
+        at(self.index)..at(self.index + 1)
+    }
+}
+
+/// A shard's partial result (`shard-I-of-N.cbor`): what [`merge`] needs to give the
+/// same files as one machine flying every run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Partial {
+    /// File format version.
+    pub format: u32,
+    /// The scenario flown (all shards of a set must agree).
+    pub scenario: Scenario,
+    /// Master seed.
+    pub master_seed: u64,
+    /// Runs in the whole set.
+    pub runs: u64,
+    /// Series sampling interval, steps.
+    pub every: usize,
+    /// This shard.
+    pub shard: Shard,
+    /// Its runs, in index order.
+    pub outcomes: Vec<RunOutcome>,
+    /// Wall time of the shard, s.
+    pub wall_s: f64,
+}
+
+/// The current [`Partial::format`].
+pub const PARTIAL_FORMAT: u32 = 1;
+
+/// Fly one shard of a set.
+pub fn run_shard(
+    sc: &Scenario,
+    runs: u64,
+    master_seed: u64,
+    shard: Shard,
+    threads: Option<usize>,
+    progress: bool,
+) -> Result<Partial, SimError> {
+    let started = Instant::now();
+    let every = sample_every(sc);
+    let outcomes = fly_runs(
+        sc,
+        shard.indices(runs),
+        master_seed,
+        every,
+        threads,
+        progress,
+    )?;
+    Ok(Partial {
+        format: PARTIAL_FORMAT,
+        scenario: sc.clone(),
+        master_seed,
+        runs,
+        every,
+        shard,
+        outcomes,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+impl Partial {
+    /// Its file name in an output folder.
+    pub fn file_name(&self) -> String {
+        format!("shard-{}-of-{}.cbor", self.shard.index, self.shard.count)
+    }
+
+    /// Write it into `dir`; the path written.
+    pub fn write(&self, dir: &std::path::Path) -> std::io::Result<std::path::PathBuf> {
+        std::fs::create_dir_all(dir)?;
+        let path = dir.join(self.file_name());
+        let mut w = std::io::BufWriter::new(std::fs::File::create(&path)?);
+        ciborium::into_writer(self, &mut w).map_err(std::io::Error::other)?;
+        std::io::Write::flush(&mut w)?;
+        Ok(path)
+    }
+
+    /// Read one back.
+    pub fn read(path: &std::path::Path) -> Result<Partial, String> {
+        let f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let p: Partial = ciborium::from_reader(std::io::BufReader::new(f))
+            .map_err(|e| format!("{}: not a Monte Carlo partial result: {e}", path.display()))?;
+        if p.format != PARTIAL_FORMAT {
+            return Err(format!(
+                "{}: format {} (this host-sim reads {PARTIAL_FORMAT})",
+                path.display(),
+                p.format
+            ));
+        }
+        Ok(p)
+    }
+}
+
+/// The partial result files among `paths`: files as given, folders searched for
+/// `shard-*.cbor`.
+pub fn partial_files(paths: &[std::path::PathBuf]) -> Result<Vec<std::path::PathBuf>, String> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let rd = std::fs::read_dir(p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let mut found: Vec<_> = rd
+                .filter_map(Result::ok)
+                .map(|e| e.path())
+                .filter(|f| {
+                    f.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("shard-") && n.ends_with(".cbor"))
+                })
+                .collect();
+            found.sort();
+            out.extend(found);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    if out.is_empty() {
+        return Err("no shard-*.cbor files found".into());
+    }
+    Ok(out)
+}
+
+/// Combine the partial results of one set into the Monte Carlo one machine would
+/// have made: every run present once, the same scenario, seed, size and sampling in
+/// all of them; otherwise an error naming what is missing or different.
+pub fn merge(parts: Vec<Partial>) -> Result<MonteCarlo, String> {
+    let Some(first) = parts.first() else {
+        return Err("nothing to merge".into());
+    };
+    let (sc, master_seed, runs, every) = (
+        first.scenario.clone(),
+        first.master_seed,
+        first.runs,
+        first.every,
+    );
+    let mut wall = 0.0;
+    let mut slots: Vec<Option<RunOutcome>> = vec![None; runs as usize];
+    for p in parts {
+        let who = p.file_name();
+        if p.scenario != sc || p.master_seed != master_seed || p.runs != runs || p.every != every {
+            return Err(format!(
+                "{who} belongs to another set (scenario, master seed, runs or sampling differ)"
+            ));
+        }
+        wall += p.wall_s;
+        for o in p.outcomes {
+            let i = o.index;
+            match slots.get_mut(i as usize) {
+                Some(slot @ None) => *slot = Some(o),
+                Some(Some(_)) => return Err(format!("run {i} is in more than one shard ({who})")),
+                None => return Err(format!("{who}: run {i} is outside the set of {runs}")),
+            }
+        }
+    }
+    let missing: Vec<usize> = slots
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.is_none())
+        .map(|(i, _)| i)
+        .collect();
+    if let (Some(a), Some(b)) = (missing.first(), missing.last()) {
+        return Err(format!(
+            "{} of {runs} runs missing (indices {a}…{b}): a shard was not merged or did not finish",
+            missing.len()
+        ));
+    }
+    let outcomes = slots.into_iter().flatten().collect();
+    let mut mc = aggregate_outcomes(&sc, master_seed, outcomes);
+    mc.wall_s = wall;
+    Ok(mc)
 }
 
 fn aggregate(
@@ -187,7 +472,7 @@ fn aggregate(
     master_seed: u64,
     runs: Vec<Summary>,
     series: Vec<Series>,
-    wall: f64,
+    failures: Vec<Failure>,
 ) -> MonteCarlo {
     let n = runs.len() as f64;
     let mean3 = |f: &dyn Fn(&Summary) -> [f64; 3]| {
@@ -293,7 +578,7 @@ fn aggregate(
             });
         }
     }
-    let pass = tests.iter().all(|t| t.pass);
+    let pass = tests.iter().all(|t| t.pass) && failures.is_empty();
     let aggregate = Aggregate {
         scenario: sc.name.clone(),
         master_seed,
@@ -307,8 +592,7 @@ fn aggregate(
         nees_time_fraction_inside: frac,
         tests,
         pass,
-        wall_s: wall,
-        runs_per_minute: n / wall * 60.0,
+        failures,
     };
     MonteCarlo {
         runs,
@@ -316,6 +600,7 @@ fn aggregate(
         aggregate,
         nees_series,
         nees_band: band,
+        wall_s: 0.0,
     }
 }
 
@@ -326,12 +611,12 @@ pub fn write(dir: &std::path::Path, mc: &MonteCarlo) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("montecarlo.csv"))?);
     writeln!(
         w,
-        "seed,rms_x_deg,rms_y_deg,rms_z_deg,bias_rms_x_deg_s,bias_rms_y_deg_s,bias_rms_z_deg_s,max_error_deg,nees_mean,nis_star,nis_sun1,nis_sun2,nis_mag,used_star,gated_star,used_sun1,gated_sun1,used_sun2,gated_sun2,used_mag,gated_mag,wall_s"
+        "seed,rms_x_deg,rms_y_deg,rms_z_deg,bias_rms_x_deg_s,bias_rms_y_deg_s,bias_rms_z_deg_s,max_error_deg,nees_mean,nis_star,nis_sun1,nis_sun2,nis_mag,used_star,gated_star,used_sun1,gated_sun1,used_sun2,gated_sun2,used_mag,gated_mag"
     )?;
     for s in &mc.runs {
         writeln!(
             w,
-            "{},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{},{:.4}",
+            "{},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{}",
             s.seed,
             s.rms_deg[0],
             s.rms_deg[1],
@@ -352,8 +637,7 @@ pub fn write(dir: &std::path::Path, mc: &MonteCarlo) -> std::io::Result<()> {
             s.used.sun2,
             s.gated.sun2,
             s.used.mag,
-            s.gated.mag,
-            s.wall_s
+            s.gated.mag
         )?;
     }
     w.flush()?;

@@ -1,6 +1,6 @@
 //! What a run produces: its error type, the rows of its run files, its summary.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::math::{Q, V3};
 
@@ -56,7 +56,7 @@ impl From<std::io::Error> for SimError {
 }
 
 /// Per-sensor counts.
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
 pub struct PerSensor<T> {
     /// Star tracker.
     pub star: T,
@@ -69,14 +69,14 @@ pub struct PerSensor<T> {
 }
 
 /// One sensor's mounting, as written to `summary.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Mounting {
     /// Body → sensor, row-major.
     pub dcm_body_to_sensor: [[f64; 3]; 3],
 }
 
 /// The results of one run (`summary.json`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
@@ -215,7 +215,8 @@ pub struct RunOptions {
 }
 
 /// One sample of a run's error history (for Monte Carlo statistics and plots).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(into = "[f64; 15]", from = "[f64; 15]")]
 pub struct Sample {
     /// Time, s.
     pub t: f64,
@@ -235,6 +236,32 @@ pub struct Sample {
 
 /// A run's samples every `series_every` steps after initialisation.
 pub type Series = Vec<Sample>;
+
+/// A sample as 15 numbers, for compact partial results: t, err, sigma, NEES, bias
+/// error, bias σ, trace P.
+impl From<Sample> for [f64; 15] {
+    fn from(s: Sample) -> [f64; 15] {
+        let ([e0, e1, e2], [s0, s1, s2]) = (s.err, s.sigma);
+        let ([b0, b1, b2], [c0, c1, c2]) = (s.bias_err, s.bias_sigma);
+        [
+            s.t, e0, e1, e2, s0, s1, s2, s.nees_att, b0, b1, b2, c0, c1, c2, s.trace_p,
+        ]
+    }
+}
+
+impl From<[f64; 15]> for Sample {
+    fn from(v: [f64; 15]) -> Sample {
+        Sample {
+            t: v[0],
+            err: [v[1], v[2], v[3]],
+            sigma: [v[4], v[5], v[6]],
+            nees_att: v[7],
+            bias_err: [v[8], v[9], v[10]],
+            bias_sigma: [v[11], v[12], v[13]],
+            trace_p: v[14],
+        }
+    }
+}
 
 /// A run's result.
 #[derive(Debug, Clone)]
