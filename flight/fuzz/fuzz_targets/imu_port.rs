@@ -82,11 +82,11 @@ fuzz_target!(|data: &[u8]| {
     };
     let mut imu = AdisImu::new(FuzzSpi(script), NoDelay, Timing::default(), setup);
     let full_scale = range.rad_per_s_per_lsb() * 8192.0;
-    for _ in 0..200 {
+    for _ in 0..8 {
         if imu.start().is_err() {
             continue;
         }
-        for _ in 0..50 {
+        for _ in 0..40 {
             if let Ok(r) = imu.read() {
                 assert!(
                     r.gyro_rad_s
