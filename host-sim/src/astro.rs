@@ -59,7 +59,7 @@ impl Epoch {
         let mm: u32 = h[1].parse().map_err(|_| bad())?;
         let ss: f64 = h[2].parse().map_err(|_| bad())?;
         if !(1..=12).contains(&mo)
-            || !(1..=31).contains(&da)
+            || !(1..=days_in_month(y, mo)).contains(&da)
             || hh > 23
             || mm > 59
             || !(0.0..61.0).contains(&ss)
@@ -100,6 +100,17 @@ impl Epoch {
 }
 
 /// Julian day number at 0h UTC (Meeus, *Astronomical Algorithms*, ch. 7).
+/// Days in month `m` (1–12) of year `y`, Gregorian calendar.
+pub fn days_in_month(y: i32, m: u32) -> u32 {
+    let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+    match m {
+        2 if leap => 29,
+        2 => 28,
+        4 | 6 | 9 | 11 => 30,
+        _ => 31,
+    }
+}
+
 pub fn julian_day(y: i32, m: u32, d: u32) -> f64 {
     let (y, m) = if m <= 2 { (y - 1, m + 12) } else { (y, m) };
     let a = (f64::from(y) / 100.0).floor();

@@ -16,18 +16,52 @@ struct Cli {
     command: Command,
 }
 
+/// Which scenario, and changes to it.
+#[derive(clap::Args, Debug)]
+struct ScenarioArgs {
+    /// Built-in scenario: thesis-1 (star tracker), thesis-2 (+ sun sensors),
+    /// thesis-3 (sun sensors + magnetometer), thesis-4 (all).
+    #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
+    scenario: String,
+    /// Scenario TOML file (any key of `template`; see README).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Change one key of the scenario, as TOML: `--set gyro.arw_deg_sqrt_s=0.03`,
+    /// `--set star_tracker.enabled=false`, `--set 'attitude.rate_rad_s=[0, 0.01, 0]'`.
+    /// Repeatable; applied in order, after the file.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl ScenarioArgs {
+    fn load(&self) -> Result<Scenario, String> {
+        let sc = load(&self.scenario, &self.config)?;
+        sc.with_set(&self.set)
+    }
+}
+
+/// Refuse to write into a non-empty folder unless `force`.
+fn check_out(out: &std::path::Path, force: bool) -> Result<(), String> {
+    let busy = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some());
+    if busy && !force {
+        return Err(format!(
+            "{} is not empty; pass --force to write into it, or choose another --out",
+            out.display()
+        ));
+    }
+    Ok(())
+}
+
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Fly one scenario and write truth.csv, measurements.csv, estimate.csv and
     /// summary.json into the output folder.
     Run {
-        /// Built-in scenario: thesis-1 (star tracker), thesis-2 (+ sun sensors),
-        /// thesis-3 (sun sensors + magnetometer), thesis-4 (all).
-        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
-        scenario: String,
-        /// Scenario TOML file (any field of the built-in scenarios; see README).
+        #[command(flatten)]
+        scn: ScenarioArgs,
+        /// Write into a non-empty output folder.
         #[arg(long)]
-        config: Option<PathBuf>,
+        force: bool,
         /// Master seed of every random source.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -48,12 +82,11 @@ enum Command {
     /// QEMU (netduinoplus2, STM32F405) in lock-step; writes the same files as `run`
     /// plus instructions.csv (instructions of every flight tick).
     Pil {
-        /// Built-in scenario (see `run`).
-        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
-        scenario: String,
-        /// Scenario TOML file.
+        #[command(flatten)]
+        scn: ScenarioArgs,
+        /// Write into a non-empty output folder.
         #[arg(long)]
-        config: Option<PathBuf>,
+        force: bool,
         /// Master seed of every random source.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -97,18 +130,20 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "out-campaign")]
         out: PathBuf,
+        /// Write into a non-empty output folder.
+        #[arg(long)]
+        force: bool,
     },
     /// A long mission: fly a scenario for days through the whole stack and report
     /// each day (RMS and largest error, smallest eigenvalue of P, P positive definite
     /// by Cholesky at every step, quaternion norm, fault counters); writes soak.csv
     /// and soak.json.
     Soak {
-        /// Built-in scenario (see `run`).
-        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
-        scenario: String,
-        /// Scenario TOML file.
+        #[command(flatten)]
+        scn: ScenarioArgs,
+        /// Write into a non-empty output folder.
         #[arg(long)]
-        config: Option<PathBuf>,
+        force: bool,
         /// Master seed of every random source.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -128,12 +163,11 @@ enum Command {
     /// writes montecarlo.csv (one row per run), montecarlo.json (aggregates and tests)
     /// and mc_errors.png, mc_nees.png.
     Montecarlo {
-        /// Built-in scenario (see `run`).
-        #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
-        scenario: String,
-        /// Scenario TOML file.
+        #[command(flatten)]
+        scn: ScenarioArgs,
+        /// Write into a non-empty output folder.
         #[arg(long)]
-        config: Option<PathBuf>,
+        force: bool,
         /// Number of runs.
         #[arg(long, default_value_t = 100)]
         runs: usize,
@@ -173,6 +207,20 @@ enum Command {
         /// Skip the plots.
         #[arg(long)]
         no_plots: bool,
+        /// Write into a non-empty output folder.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Check a scenario without flying it: every range, rates against the step, the
+    /// sun sensors' field of view, the inertia, the perigee, the field model's date
+    /// window, the dates themselves. Prints what it would fly, or what is wrong (exit
+    /// status 2).
+    Validate {
+        #[command(flatten)]
+        scn: ScenarioArgs,
+        /// Override the duration, s.
+        #[arg(long)]
+        duration: Option<f64>,
     },
     /// List the built-in scenarios.
     Scenarios,
@@ -265,7 +313,7 @@ fn finish_mc(
     out: &std::path::Path,
     mc: &host_sim::montecarlo::MonteCarlo,
     no_plots: bool,
-    name: &str,
+    thesis: Option<[f64; 3]>,
 ) -> ExitCode {
     if let Err(e) = host_sim::montecarlo::write(out, mc) {
         eprintln!("host-sim: writing {}: {e}", out.display());
@@ -275,7 +323,7 @@ fn finish_mc(
         eprintln!("host-sim: plots: {e}");
         return ExitCode::FAILURE;
     }
-    print_aggregate(&mc.aggregate, name, mc.wall_s);
+    print_aggregate(&mc.aggregate, thesis, mc.wall_s);
     println!(
         "wrote {}/montecarlo.csv, montecarlo.json{}",
         out.display(),
@@ -288,8 +336,7 @@ fn finish_mc(
     ExitCode::SUCCESS
 }
 
-fn print_aggregate(a: &host_sim::montecarlo::Aggregate, name: &str, wall_s: f64) {
-    let thesis = host_sim::scenario::thesis_rms_deg(name);
+fn print_aggregate(a: &host_sim::montecarlo::Aggregate, thesis: Option<[f64; 3]>, wall_s: f64) {
     println!(
         "{} runs of {} (master seed {}), {:.1} runs/min",
         a.runs,
@@ -401,25 +448,49 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Command::Template { scenario } => {
-            match load(&scenario, &None).map(|s| toml::to_string_pretty(&s)) {
-                Ok(Ok(t)) => {
-                    print!("{t}");
+        Command::Validate { scn, duration } => {
+            let sc = match scn.load() {
+                Ok(s) => s.with_duration(duration),
+                Err(e) => return usage_error(&e),
+            };
+            match sc.validate() {
+                Ok(()) => {
+                    println!(
+                        "{}: valid — {:.0} s at {} Hz from {}; star tracker {}, sun sensors {}, magnetometer {}; {} fault(s); field truth {} / on board {}",
+                        sc.name,
+                        host_sim::world::World::new(&sc)
+                            .map_or(f64::NAN, |w| sc.duration_s.unwrap_or(w.period_s)),
+                        1.0 / sc.step_s,
+                        sc.epoch_utc,
+                        sc.star_tracker.enabled,
+                        sc.sun_sensors.enabled,
+                        sc.magnetometer.enabled,
+                        sc.faults.len(),
+                        sc.field.truth.name(),
+                        sc.field.flight.name()
+                    );
                     ExitCode::SUCCESS
                 }
-                Ok(Err(e)) => {
-                    eprintln!("host-sim: {e}");
-                    ExitCode::FAILURE
-                }
-                Err(e) => {
-                    eprintln!("host-sim: {e}");
-                    ExitCode::from(2)
-                }
+                Err(e) => usage_error(&format!("{}: {e}", sc.name)),
             }
         }
+        Command::Template { scenario } => match load(&scenario, &None).map(|s| s.template()) {
+            Ok(Ok(t)) => {
+                print!("{t}");
+                ExitCode::SUCCESS
+            }
+            Ok(Err(e)) => {
+                eprintln!("host-sim: {e}");
+                ExitCode::FAILURE
+            }
+            Err(e) => {
+                eprintln!("host-sim: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Montecarlo {
-            scenario,
-            config,
+            scn,
+            force,
             runs,
             seed,
             out,
@@ -429,7 +500,7 @@ fn main() -> ExitCode {
             shard,
             threads,
         } => {
-            let mut sc = match load(&scenario, &config) {
+            let mut sc = match scn.load() {
                 Ok(s) => s.with_duration(duration),
                 Err(e) => {
                     eprintln!("host-sim: {e}");
@@ -439,7 +510,18 @@ fn main() -> ExitCode {
             if let Some(e) = init_error_deg {
                 sc.filter.initial_error_deg = e;
             }
+            if let Err(e) = sc.validate() {
+                return usage_error(&e);
+            }
             if let Some(shard) = shard {
+                // Shards of a set share the folder: only this shard's own file counts.
+                let file = out.join(format!("shard-{}-of-{}.cbor", shard.index, shard.count));
+                if file.exists() && !force {
+                    return usage_error(&format!(
+                        "{} exists; pass --force to fly the shard again",
+                        file.display()
+                    ));
+                }
                 let part = match host_sim::montecarlo::run_shard(
                     &sc,
                     runs as u64,
@@ -473,6 +555,9 @@ fn main() -> ExitCode {
                     }
                 };
             }
+            if let Err(e) = check_out(&out, force) {
+                return usage_error(&e);
+            }
             let every = host_sim::montecarlo::sample_every(&sc);
             let mc =
                 match host_sim::montecarlo::monte_carlo_on(&sc, runs, seed, every, threads, true) {
@@ -482,13 +567,17 @@ fn main() -> ExitCode {
                         return ExitCode::FAILURE;
                     }
                 };
-            finish_mc(&out, &mc, no_plots, sc.name.as_str())
+            finish_mc(&out, &mc, no_plots, sc.thesis_reference())
         }
         Command::Merge {
             paths,
             out,
             no_plots,
+            force,
         } => {
+            if let Err(e) = check_out(&out, force) {
+                return usage_error(&e);
+            }
             let parts = host_sim::montecarlo::partial_files(&paths).and_then(|files| {
                 files
                     .iter()
@@ -502,15 +591,19 @@ fn main() -> ExitCode {
                     return ExitCode::FAILURE;
                 }
             };
-            let name = mc.aggregate.scenario.clone();
-            finish_mc(&out, &mc, no_plots, &name)
+            let thesis = mc.scenario.thesis_reference();
+            finish_mc(&out, &mc, no_plots, thesis)
         }
         Command::Campaign {
             seeds,
             duration,
             fault_duration,
             out,
+            force,
         } => {
+            if let Err(e) = check_out(&out, force) {
+                return usage_error(&e);
+            }
             let sc = match load("thesis-4", &None) {
                 Ok(s) => s.with_duration(duration),
                 Err(e) => return usage_error(&e),
@@ -540,17 +633,20 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Soak {
-            scenario,
-            config,
+            scn,
+            force,
             seed,
             days,
             out,
             check_max_error_deg,
         } => {
-            let sc = match load(&scenario, &config) {
+            let sc = match scn.load() {
                 Ok(s) => s,
                 Err(e) => return usage_error(&e),
             };
+            if let Err(e) = check_out(&out, force) {
+                return usage_error(&e);
+            }
             if !(days > 0.0 && days.is_finite()) {
                 return usage_error("--days must be a positive number of days");
             }
@@ -593,8 +689,8 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Command::Pil {
-            scenario,
-            config,
+            scn,
+            force,
             seed,
             out,
             duration,
@@ -604,10 +700,13 @@ fn main() -> ExitCode {
             check,
             plots,
         } => {
-            let sc = match load(&scenario, &config) {
+            let sc = match scn.load() {
                 Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
                 Err(e) => return usage_error(&e),
             };
+            if let Err(e) = check_out(&out, force) {
+                return usage_error(&e);
+            }
             let opts = host_sim::pil::PilOptions {
                 firmware,
                 qemu,
@@ -616,18 +715,21 @@ fn main() -> ExitCode {
             pil_command(&sc, seed, &out, &opts, check, plots)
         }
         Command::Run {
-            scenario,
-            config,
+            scn,
+            force,
             seed,
             out,
             duration,
             metrics_from,
             plots,
         } => {
-            let sc = match load(&scenario, &config) {
+            let sc = match scn.load() {
                 Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
                 Err(e) => return usage_error(&e),
             };
+            if let Err(e) = check_out(&out, force) {
+                return usage_error(&e);
+            }
             eprintln!("host-sim: flying {} (seed {seed}) …", sc.name);
             let result = match run(
                 &sc,

@@ -86,6 +86,8 @@ pub struct MonteCarlo {
     pub nees_series: Vec<(f64, f64)>,
     /// The band of `nees_series`.
     pub nees_band: (f64, f64),
+    /// The scenario flown.
+    pub scenario: Scenario,
     /// Wall time, s (the shards' sum after a merge); not in `montecarlo.json`, so
     /// that a merged set's files equal one machine's.
     pub wall_s: f64,
@@ -600,6 +602,7 @@ fn aggregate(
         aggregate,
         nees_series,
         nees_band: band,
+        scenario: sc.clone(),
         wall_s: 0.0,
     }
 }

@@ -21,7 +21,7 @@ use crate::ground::Ground;
 use crate::math::{M3, Q, V3, att_error, dcm, qexp, qmul};
 use crate::metrics::Accumulator;
 use crate::onboard;
-use crate::scenario::{Scenario, thesis_rms_deg};
+use crate::scenario::Scenario;
 use crate::sensors::randn3;
 use crate::spacecraft::{OnHost, Spacecraft};
 use crate::world::World;
@@ -346,7 +346,7 @@ pub fn fly(
         duration_s: n_steps as f64 * dt,
         metrics_from_s: sc.metrics_from_s,
         rms_deg: acc.rms(&acc.err2).map(f64::to_degrees),
-        thesis_rms_deg: thesis_rms_deg(&sc.name),
+        thesis_rms_deg: sc.thesis_reference(),
         max_error_deg: acc.max_err.to_degrees(),
         bias_rms_deg_s: acc.rms(&acc.bias2).map(f64::to_degrees),
         sigma_rms_deg: acc.rms(&acc.sig2).map(f64::to_degrees),

@@ -439,6 +439,136 @@ impl Scenario {
         self
     }
 
+    /// The scenario with `KEY=VALUE` assignments applied in order: KEY a dotted path
+    /// (`gyro.arw_deg_sqrt_s`), VALUE a TOML value (`0.03`, `false`, `[0, 0.01, 0]`,
+    /// `"wmm"`; a bare word is taken as a string). Unknown keys and values of the
+    /// wrong type are errors naming the assignment.
+    pub fn with_set(self, assignments: &[String]) -> Result<Scenario, String> {
+        if assignments.is_empty() {
+            return Ok(self);
+        }
+        let mut root = toml::Table::try_from(&self).map_err(|e| e.to_string())?;
+        for a in assignments {
+            let (key, raw) = a
+                .split_once('=')
+                .ok_or_else(|| format!("--set {a}: expected KEY=VALUE"))?;
+            let (key, raw) = (key.trim(), raw.trim());
+            let value = match format!("v = {raw}").parse::<toml::Table>() {
+                Ok(mut t) => match t.remove("v") {
+                    Some(toml::Value::Datetime(d)) => toml::Value::String(d.to_string()),
+                    Some(v) => v,
+                    None => toml::Value::String(raw.to_string()),
+                },
+                Err(_) => toml::Value::String(raw.to_string()),
+            };
+            let mut path: Vec<&str> = key.split('.').collect();
+            let Some(last) = path.pop() else {
+                return Err(format!("--set {a}: empty key"));
+            };
+            let mut table = &mut root;
+            for p in &path {
+                table = match table.get_mut(*p) {
+                    Some(toml::Value::Table(t)) => t,
+                    _ => return Err(format!("--set {a}: no table `{p}` in the scenario")),
+                };
+            }
+            table.insert(last.to_string(), value);
+            // Check each assignment on its own, so the error names it.
+            toml::Value::Table(root.clone())
+                .try_into::<Scenario>()
+                .map_err(|e| format!("--set {a}: {}", e.message()))?;
+        }
+        toml::Value::Table(root)
+            .try_into::<Scenario>()
+            .map_err(|e| e.to_string())
+    }
+
+    /// The scenario as TOML, every key with its value; the optional keys it leaves at
+    /// their defaults are written as comments with what leaving them out means.
+    pub fn template(&self) -> Result<String, String> {
+        let text = toml::to_string_pretty(self).map_err(|e| e.to_string())?;
+        // (table, key, example, what absent means)
+        let optional: [(&str, &str, &str, &str); 5] = [
+            ("", "duration_s", "5677.0", "absent: one orbit"),
+            (
+                "orbit",
+                "inclination_deg",
+                "97.4",
+                "absent: sun-synchronous for nodal_rate_rad_s",
+            ),
+            (
+                "attitude",
+                "rate_rad_s",
+                "[0.0, -0.0011, 0.0]",
+                "absent: (0, −2π/P, 0), one turn an orbit",
+            ),
+            (
+                "attitude",
+                "inertia_kg_m2",
+                "[0.1852, 0.1440, 0.0612]",
+                "absent: the 6U box of dynamics::inertia_6u",
+            ),
+            (
+                "ground",
+                "set_time_at_s",
+                "0.0",
+                "absent: never sent; GPS sets the clock",
+            ),
+        ];
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        for (table, key, example, absent) in optional.iter().rev() {
+            let header = format!("[{table}]");
+            let present = if table.is_empty() {
+                lines
+                    .iter()
+                    .take_while(|l| !l.starts_with('['))
+                    .any(|l| l.starts_with(&format!("{key} =")))
+            } else {
+                lines
+                    .iter()
+                    .skip_while(|l| **l != header)
+                    .skip(1)
+                    .take_while(|l| !l.starts_with('['))
+                    .any(|l| l.starts_with(&format!("{key} =")))
+            };
+            if present {
+                continue;
+            }
+            let at = if table.is_empty() {
+                lines
+                    .iter()
+                    .position(|l| l.starts_with('['))
+                    .map_or(lines.len(), |i| {
+                        // before the blank line that precedes the first table
+                        if i > 0 && lines[i - 1].is_empty() {
+                            i - 1
+                        } else {
+                            i
+                        }
+                    })
+            } else {
+                match lines.iter().position(|l| *l == header) {
+                    Some(i) => i + 1,
+                    None => continue,
+                }
+            };
+            lines.insert(at, format!("# {key} = {example}  # optional; {absent}"));
+        }
+        Ok(lines.join("\n") + "\n")
+    }
+
+    /// The thesis's Table 15 figures, when this is a built-in thesis scenario left as
+    /// it is (its duration and scoring start aside): an edited copy is another
+    /// scenario, and the thesis says nothing about it.
+    pub fn thesis_reference(&self) -> Option<[f64; 3]> {
+        let mut base = Scenario::built_in(&self.name)?;
+        base.duration_s = self.duration_s;
+        base.metrics_from_s = self.metrics_from_s;
+        (base == *self)
+            .then(|| thesis_rms_deg(&self.name))
+            .flatten()
+    }
+
     /// Parse a TOML scenario; unknown keys are errors.
     pub fn from_toml(text: &str) -> Result<Scenario, toml::de::Error> {
         toml::from_str(text)
@@ -537,7 +667,67 @@ impl Scenario {
                 self.gyro.range_deg_s
             ));
         }
-        crate::astro::Epoch::parse(&self.epoch_utc).map_err(|e| format!("epoch_utc: {e}"))?;
+        let epoch =
+            crate::astro::Epoch::parse(&self.epoch_utc).map_err(|e| format!("epoch_utc: {e}"))?;
+        // WMM2025 is valid 2025.0–2030.0 (NOAA/BGS, the model's own validity window).
+        let uses_wmm = [self.field.truth, self.field.flight].contains(&FieldModel::Wmm);
+        let end = epoch.plus(self.duration_s.unwrap_or(0.0));
+        let year = |e: &crate::astro::Epoch| 2000.0 + (e.jd() - crate::astro::JD_J2000) / 365.25;
+        if uses_wmm && !(year(&epoch) >= 2025.0 && year(&end) < 2030.0) {
+            return Err(format!(
+                "epoch_utc {}: the WMM2025 field model is valid from 2025.0 to 2030.0 (the run must lie inside it)",
+                self.epoch_utc
+            ));
+        }
+        let a_km = crate::orbit::RE * 1e-3 + self.orbit.altitude_km;
+        let perigee_km = a_km * (1.0 - self.orbit.eccentricity) - crate::orbit::RE * 1e-3;
+        if perigee_km <= 0.0 {
+            return Err(format!(
+                "orbit: perigee {perigee_km:.0} km below the surface (altitude_km {} with eccentricity {})",
+                self.orbit.altitude_km, self.orbit.eccentricity
+            ));
+        }
+        if !(self.sun_sensors.fov_deg > 0.0 && self.sun_sensors.fov_deg <= 90.0) {
+            return Err(format!(
+                "sun_sensors.fov_deg must be in (0, 90] (a half-angle), got {}",
+                self.sun_sensors.fov_deg
+            ));
+        }
+        if let Some(j) = self.attitude.inertia_kg_m2 {
+            // Principal moments of a real body: positive, each no larger than the sum of
+            // the other two.
+            let ok = j.iter().all(|x| x.is_finite() && *x > 0.0)
+                && (0..3).all(|i| j[i] <= j[(i + 1) % 3] + j[(i + 2) % 3]);
+            if !ok {
+                return Err(format!(
+                    "attitude.inertia_kg_m2 {j:?} is not a positive definite inertia (each moment > 0 and ≤ the sum of the other two)"
+                ));
+            }
+        }
+        for (k, on, hz) in [
+            (
+                "magnetometer.rate_hz",
+                self.magnetometer.enabled,
+                self.magnetometer.rate_hz,
+            ),
+            (
+                "sun_sensors.rate_hz",
+                self.sun_sensors.enabled,
+                self.sun_sensors.rate_hz,
+            ),
+            (
+                "star_tracker.rate_hz",
+                self.star_tracker.enabled,
+                self.star_tracker.rate_hz,
+            ),
+        ] {
+            let ticks = tick_hz / hz;
+            if on && (ticks < 1.0 - 1e-9 || (ticks - ticks.round()).abs() > 1e-6) {
+                return Err(format!(
+                    "{k} = {hz} Hz: the application polls a sensor every N ticks of {tick_hz} Hz, so the rate must be {tick_hz}/N Hz"
+                ));
+            }
+        }
         if !(self.star_tracker.enabled || (self.sun_sensors.enabled && self.magnetometer.enabled)) {
             return Err(
                 "the filter needs the star tracker, or sun sensors and magnetometer, to initialise"
