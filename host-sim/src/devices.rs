@@ -51,6 +51,12 @@ pub struct Instruments {
     pub sun_mounts: [M3; 2],
     /// Body → star-tracker mounting.
     pub star_mount: M3,
+    /// Body → magnetometer axes (identity when mounted as configured).
+    pub mag_mount: M3,
+    /// The mounting knowledge errors drawn for this run: rotation vectors, rad, of the
+    /// true mounting from the configured one in the sensor frame (sun 1, sun 2, star
+    /// tracker, magnetometer).
+    pub mount_errors: [V3; 4],
     rrw: f64,
     gyro_sd: f64,
     mag_noise_t: f64,
@@ -136,6 +142,22 @@ impl Instruments {
                 },
             )
         };
+        // Mounting errors from their own stream: scenarios without them draw nothing
+        // else differently.
+        let mut rng_mount = rng_for(seed, 11);
+        let mut mount_err = |sd_deg: f64| randn3(&mut rng_mount) * (sd_deg * deg);
+        let mount_errors = [
+            mount_err(sc.sun_sensors.mount_error_deg),
+            mount_err(sc.sun_sensors.mount_error_deg),
+            mount_err(sc.star_tracker.mount_error_deg),
+            mount_err(sc.magnetometer.mount_error_deg),
+        ];
+        let turned = |e: &V3, nominal: M3| dcm(&qexp(e)) * nominal;
+        let sun_mounts = [
+            turned(&mount_errors[0], sun_mount(sc, 0)),
+            turned(&mount_errors[1], sun_mount(sc, 1)),
+        ];
+        let true_star_mount = turned(&mount_errors[2], star_mount(sc));
         let clock = Rc::new(std::cell::Cell::new(world.t));
         let bus_faults: Vec<_> = sc
             .faults
@@ -167,8 +189,10 @@ impl Instruments {
             gyro_sf,
             mag_sf,
             mag_bias,
-            sun_mounts: [sun_mount(sc, 0), sun_mount(sc, 1)],
-            star_mount: star_mount(sc),
+            sun_mounts,
+            star_mount: true_star_mount,
+            mag_mount: turned(&mount_errors[3], M3::identity()),
+            mount_errors,
             rrw,
             gyro_sd: (arw * arw / dt + rrw * rrw * dt / 12.0).sqrt(),
             mag_noise_t: sc.magnetometer.noise_t,
@@ -177,7 +201,7 @@ impl Instruments {
                 sc.star_tracker.accuracy_arcsec_3sigma,
                 sc.star_tracker.roll_arcsec_3sigma,
             ) * (deg / 3.0 / 3600.0),
-            q_mount: dcm_to_q(&star_mount(sc)),
+            q_mount: dcm_to_q(&true_star_mount),
             star_period: 1.0 / sc.star_tracker.rate_hz,
             latency,
             next_image: 0.0,
@@ -248,7 +272,7 @@ impl Instruments {
             self.gyro_bias = b_next;
         }
         self.last_gyro = gyro;
-        let mut mag = self.mag_sf * (a * world.b_eci)
+        let mut mag = self.mag_sf * (self.mag_mount * a * world.b_eci)
             + self.mag_bias
             + randn3(&mut self.rng_mag) * self.mag_noise_t;
         self.mag_faults(t, &mut mag);

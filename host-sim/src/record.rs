@@ -71,8 +71,10 @@ pub struct PerSensor<T> {
 /// One sensor's mounting, as written to `summary.json`.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Mounting {
-    /// Body → sensor, row-major.
+    /// Body → sensor as flown (the true mounting), row-major.
     pub dcm_body_to_sensor: [[f64; 3]; 3],
+    /// The true mounting's rotation from the configured one (sensor frame), deg.
+    pub knowledge_error_deg: [f64; 3],
 }
 
 /// The results of one run (`summary.json`).

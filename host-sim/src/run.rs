@@ -321,11 +321,17 @@ pub fn fly(
         mag: mag.gated,
     };
     let mut mounting = std::collections::BTreeMap::new();
-    for (i, m) in inst.sun_mounts.iter().enumerate() {
+    for (name, m, e) in [
+        ("sun1", &inst.sun_mounts[0], inst.mount_errors[0]),
+        ("sun2", &inst.sun_mounts[1], inst.mount_errors[1]),
+        ("star", &inst.star_mount, inst.mount_errors[2]),
+        ("mag", &inst.mag_mount, inst.mount_errors[3]),
+    ] {
         mounting.insert(
-            format!("sun{}", i + 1),
+            name.to_string(),
             Mounting {
                 dcm_body_to_sensor: rows(m),
+                knowledge_error_deg: (e * (180.0 / std::f64::consts::PI)).into(),
             },
         );
     }

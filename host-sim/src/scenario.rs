@@ -142,6 +142,10 @@ pub struct MagConfig {
     /// What the on-board calibration leaves of the scale and misalignment errors
     /// (fraction of each drawn error); 0 is a perfect ground calibration.
     pub calibration_residual: f64,
+    /// Mounting knowledge error: each run draws the true mounting as the configured
+    /// one turned by a rotation of this 1σ per axis (sensor frame), deg; the flight
+    /// configuration keeps the configured mounting. 0: known exactly.
+    pub mount_error_deg: f64,
 }
 
 impl Default for MagConfig {
@@ -154,6 +158,7 @@ impl Default for MagConfig {
             misalignment: 0.0028,
             bias_t: 4e-7,
             calibration_residual: 0.0,
+            mount_error_deg: 0.0,
         }
     }
 }
@@ -182,6 +187,10 @@ pub struct SunConfig {
     /// longer than that, and 2° keeps it consistent (100 runs of thesis-3: attitude NEES
     /// 2.96 with 2°, 3.24 with 1°; 3 expected).
     pub filter_sigma_deg: f64,
+    /// Mounting knowledge error: each run draws each sensor's true mounting as the configured
+    /// one turned by a rotation of this 1σ per axis (sensor frame), deg; the flight
+    /// configuration keeps the configured mounting. 0: known exactly.
+    pub mount_error_deg: f64,
 }
 
 impl Default for SunConfig {
@@ -194,6 +203,7 @@ impl Default for SunConfig {
             spatial_rms_deg: 0.1,
             white_deg: 0.01,
             filter_sigma_deg: 2.0,
+            mount_error_deg: 0.0,
         }
     }
 }
@@ -221,6 +231,10 @@ pub struct StarConfig {
     pub scalar_first: bool,
     /// Intervals `[start, end]` (s) in which the tracker returns no solution.
     pub outages: Vec<[f64; 2]>,
+    /// Mounting knowledge error: each run draws the true mounting as the configured
+    /// one turned by a rotation of this 1σ per axis (sensor frame), deg; the flight
+    /// configuration keeps the configured mounting. 0: known exactly.
+    pub mount_error_deg: f64,
 }
 
 impl Default for StarConfig {
@@ -234,6 +248,7 @@ impl Default for StarConfig {
             latency_s: 0.2,
             scalar_first: true,
             outages: Vec::new(),
+            mount_error_deg: 0.0,
         }
     }
 }
@@ -613,6 +628,9 @@ impl Scenario {
             "sun_sensors.filter_sigma_deg",
         )?;
         pos(self.star_tracker.rate_hz, "star_tracker.rate_hz")?;
+        nonneg(self.star_tracker.mount_error_deg, "star_tracker.mount_error_deg")?;
+        nonneg(self.sun_sensors.mount_error_deg, "sun_sensors.mount_error_deg")?;
+        nonneg(self.magnetometer.mount_error_deg, "magnetometer.mount_error_deg")?;
         pos(
             self.star_tracker.accuracy_arcsec_3sigma,
             "star_tracker.accuracy_arcsec_3sigma",
