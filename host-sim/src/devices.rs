@@ -14,7 +14,7 @@ use crate::faults::Fault;
 use crate::math::{M3, Q, V3, dcm, dcm_to_q, qexp, qmul, slerp};
 use crate::onboard::{star_mount, sun_mount};
 use crate::scenario::Scenario;
-use crate::sensors::{SpatialError, randn3, scale_misalignment, uniform3};
+use crate::sensors::{GaussMarkov, SpatialError, randn3, scale_misalignment, uniform3};
 use crate::wire::ProtocolLog;
 use crate::wire::adis::{AdisDevice, AdisFeed, AdisInputs};
 use crate::wire::gps::bestxyz_frame;
@@ -59,6 +59,9 @@ pub struct Instruments {
     pub mount_errors: [V3; 4],
     rrw: f64,
     gyro_sd: f64,
+    /// The bias-instability process (rad/s) and its random stream.
+    bias_gm: GaussMarkov,
+    rng_gm: StdRng,
     mag_noise_t: f64,
     star_sigma: V3,
     q_mount: Q,
@@ -145,6 +148,7 @@ impl Instruments {
         // Mounting errors from their own stream: scenarios without them draw nothing
         // else differently.
         let mut rng_mount = rng_for(seed, 11);
+        let mut rng_gm = rng_for(seed, 12);
         let mut mount_err = |sd_deg: f64| randn3(&mut rng_mount) * (sd_deg * deg);
         let mount_errors = [
             mount_err(sc.sun_sensors.mount_error_deg),
@@ -195,6 +199,13 @@ impl Instruments {
             mount_errors,
             rrw,
             gyro_sd: (arw * arw / dt + rrw * rrw * dt / 12.0).sqrt(),
+            bias_gm: GaussMarkov::new(
+                &mut rng_gm,
+                sc.gyro.bias_instability_deg_s * deg,
+                sc.gyro.bias_instability_tau_s,
+                dt,
+            ),
+            rng_gm,
             mag_noise_t: sc.magnetometer.noise_t,
             star_sigma: V3::new(
                 sc.star_tracker.accuracy_arcsec_3sigma,
@@ -232,7 +243,7 @@ impl Instruments {
     /// The effective gyro bias now: bias plus the scale/misalignment error times the
     /// mean rate, rad/s.
     pub fn effective_bias(&self, world: &World) -> V3 {
-        self.gyro_bias + (self.gyro_sf - M3::identity()) * world.w_mean
+        self.gyro_bias + self.bias_gm.x + (self.gyro_sf - M3::identity()) * world.w_mean
     }
 
     /// Present the world at its current time to every device: the IMU's next sample
@@ -266,8 +277,14 @@ impl Instruments {
             // step.
             let stretch = (dt + imu.jitter_s - self.jitter_prev_s) / dt;
             self.jitter_prev_s = imu.jitter_s;
+            let gm = if self.sc.gyro.bias_instability_deg_s > 0.0 {
+                self.bias_gm.step(&mut self.rng_gm)
+            } else {
+                V3::zeros()
+            };
             gyro = self.gyro_sf * world.w_mean * stretch
                 + (self.gyro_bias + b_next) * 0.5
+                + gm
                 + randn3(&mut self.rng_gyro) * self.gyro_sd;
             self.gyro_bias = b_next;
         }

@@ -108,6 +108,12 @@ pub struct GyroConfig {
     pub misalignment: f64,
     /// Range set in SENS_AVG, °/s: 75, 150 or 300.
     pub range_deg_s: f64,
+    /// Bias instability as a first-order Gauss–Markov bias added to the rate random
+    /// walk: stationary 1σ, °/s (the thesis's Table 11 figure for the ADIS16405 is
+    /// 0.0038 °/s); 0: none. The filter does not model it (its bias is a random walk).
+    pub bias_instability_deg_s: f64,
+    /// Its correlation time, s.
+    pub bias_instability_tau_s: f64,
 }
 
 impl Default for GyroConfig {
@@ -119,6 +125,8 @@ impl Default for GyroConfig {
             scale_factor: 0.01,
             misalignment: 0.0006,
             range_deg_s: 75.0,
+            bias_instability_deg_s: 0.0,
+            bias_instability_tau_s: 300.0,
         }
     }
 }
@@ -679,6 +687,8 @@ impl Scenario {
         }
         pos(self.gyro.arw_deg_sqrt_s, "gyro.arw_deg_sqrt_s")?;
         nonneg(self.gyro.rrw_deg_s_sqrt_s, "gyro.rrw_deg_s_sqrt_s")?;
+        nonneg(self.gyro.bias_instability_deg_s, "gyro.bias_instability_deg_s")?;
+        pos(self.gyro.bias_instability_tau_s, "gyro.bias_instability_tau_s")?;
         if ![75.0, 150.0, 300.0].contains(&self.gyro.range_deg_s) {
             return Err(format!(
                 "gyro.range_deg_s must be 75, 150 or 300, got {}",

@@ -15,6 +15,36 @@ pub fn randn3(rng: &mut StdRng) -> V3 {
     )
 }
 
+/// A first-order Gauss–Markov process per axis: `x[k+1] = φ x[k] + w[k]`,
+/// `φ = exp(−Δt/τ)`, `w ~ N(0, σ²(1 − φ²))`, started in its stationary distribution
+/// (variance σ², autocorrelation `exp(−|lag|/τ)`).
+#[derive(Debug, Clone)]
+pub struct GaussMarkov {
+    /// The current value.
+    pub x: V3,
+    phi: f64,
+    drive: f64,
+}
+
+impl GaussMarkov {
+    /// A process of stationary 1σ `sigma` and correlation time `tau_s` sampled every
+    /// `dt_s`; all zero when `sigma` is 0.
+    pub fn new(rng: &mut StdRng, sigma: f64, tau_s: f64, dt_s: f64) -> GaussMarkov {
+        let phi = if tau_s > 0.0 { (-dt_s / tau_s).exp() } else { 0.0 };
+        GaussMarkov {
+            x: randn3(rng) * sigma,
+            phi,
+            drive: sigma * (1.0 - phi * phi).sqrt(),
+        }
+    }
+
+    /// Advance one step; the new value.
+    pub fn step(&mut self, rng: &mut StdRng) -> V3 {
+        self.x = self.x * self.phi + randn3(rng) * self.drive;
+        self.x
+    }
+}
+
 /// `I + E` with scale errors on the diagonal and misalignments off it, each uniform.
 pub fn scale_misalignment(rng: &mut StdRng, scale: f64, misalignment: f64) -> M3 {
     let mut m = M3::identity();
@@ -142,5 +172,36 @@ mod tests {
             "rms {} deg",
             got.to_degrees()
         );
+    }
+}
+
+#[cfg(test)]
+mod gauss_markov_tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn gauss_markov_has_its_variance_and_correlation() {
+        // σ = 2, τ = 10 s at 0.1 s: over 400 000 steps (4000 τ) the sample variance
+        // and the lag-1 and lag-τ autocorrelations match σ², e^(−0.01) and e^(−1).
+        let mut rng = StdRng::seed_from_u64(3);
+        let (sigma, tau, dt) = (2.0, 10.0, 0.1);
+        let mut g = GaussMarkov::new(&mut rng, sigma, tau, dt);
+        let xs: Vec<f64> = (0..400_000).map(|_| g.step(&mut rng).x).collect();
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        let acf = |lag: usize| {
+            xs.windows(lag + 1)
+                .map(|w| (w[0] - mean) * (w[lag] - mean))
+                .sum::<f64>()
+                / (n - lag as f64)
+                / var
+        };
+        // Standard error of the variance of a process with 4000 correlation times:
+        // about σ²·√(2/2000) ≈ 3 %; allow 10 %.
+        assert!((var / (sigma * sigma) - 1.0).abs() < 0.1, "variance {var}");
+        assert!((acf(1) - (-0.01f64).exp()).abs() < 0.005, "lag 1: {}", acf(1));
+        assert!((acf(100) - (-1.0f64).exp()).abs() < 0.05, "lag τ: {}", acf(100));
     }
 }
