@@ -67,6 +67,10 @@ pub struct Torques {
     pub cp_offset_m: [f64; 3],
     /// Face areas normal to body x, y, z, m².
     pub face_area_m2: [f64; 3],
+    /// Residual magnetic dipole of the spacecraft, body frame, A·m² (torque m × B,
+    /// usually the largest disturbance on a CubeSat; 0.01–0.1 A·m² is typical of a
+    /// 6U without magnetic cleanliness work). Acts whenever non-zero.
+    pub residual_dipole_am2: [f64; 3],
 }
 
 impl Default for Torques {
@@ -81,6 +85,7 @@ impl Default for Torques {
             cr: 0.6,
             cp_offset_m: [0.01, 0.0, 0.02],
             face_area_m2: [0.2263 * 0.366, 0.100 * 0.366, 0.100 * 0.2263],
+            residual_dipole_am2: [0.0; 3],
         }
     }
 }
@@ -94,8 +99,28 @@ pub struct Environment {
     pub v: V3,
     /// Unit vector to the Sun.
     pub sun: V3,
+    /// Distance to the Sun, m (the pressure scales with its inverse square).
+    pub sun_distance_m: f64,
     /// In Earth's shadow.
     pub eclipse: bool,
+    /// Magnetic field, T.
+    pub b: V3,
+}
+
+/// Height above the WGS-84 ellipsoid of an ECI (or ECEF) position, m: the geodetic
+/// height depends only on |r| and the latitude, so the Earth's rotation is not
+/// needed. `|r| − R(φ)` with R the ellipsoid's radius at the geocentric latitude φ:
+/// within 20 m of the exact geodetic height in LEO (the difference between geocentric
+/// and geodetic latitude moves the foot point, not the height, to first order).
+pub fn geodetic_height_m(r: &V3) -> f64 {
+    const F: f64 = 1.0 / 298.257_223_563;
+    let b = crate::orbit::RE * (1.0 - F);
+    let n = r.norm();
+    let (sin_phi, cos_phi) = (r.z / n, (r.x * r.x + r.y * r.y).sqrt() / n);
+    let re = crate::orbit::RE;
+    // Ellipse radius at geocentric latitude φ: ab / √((b cos φ)² + (a sin φ)²).
+    let radius = re * b / ((b * cos_phi).powi(2) + (re * sin_phi).powi(2)).sqrt();
+    n - radius
 }
 
 fn projected_area(t: &Torques, dir_b: &V3) -> f64 {
@@ -116,14 +141,19 @@ pub fn torque(t: &Torques, inertia: &M3, q: &Q, env: &Environment) -> V3 {
         let v_rel = env.v - V3::new(0.0, 0.0, crate::astro::EARTH_RATE).cross(&env.r);
         let speed = v_rel.norm();
         let vb = a * (v_rel / speed);
-        let rho = density((env.r.norm() - crate::orbit::RE) / 1e3);
+        let rho = density(geodetic_height_m(&env.r) / 1e3);
         let f = -vb * (0.5 * rho * t.cd * projected_area(t, &vb) * speed * speed);
         tau += cp.cross(&f);
     }
     if t.solar_pressure && !env.eclipse {
         let sb = a * env.sun;
-        let f = -sb * (t.solar_pressure_n_m2 * (1.0 + t.cr) * projected_area(t, &sb));
+        let p = t.solar_pressure_n_m2 * (crate::astro::AU_M / env.sun_distance_m).powi(2);
+        let f = -sb * (p * (1.0 + t.cr) * projected_area(t, &sb));
         tau += cp.cross(&f);
+    }
+    let m = V3::from(t.residual_dipole_am2);
+    if m != V3::zeros() {
+        tau += m.cross(&(a * env.b));
     }
     tau
 }
@@ -230,7 +260,9 @@ mod tests {
             r: rv,
             v: V3::zeros(),
             sun: V3::x(),
+            sun_distance_m: crate::astro::AU_M,
             eclipse: false,
+            b: V3::zeros(),
         };
         // Nadir along a principal axis: no torque.
         assert!(torque(&t, &i, &qid(), &env(V3::new(r, 0.0, 0.0))).norm() < 1e-15);
@@ -243,6 +275,72 @@ mod tests {
         assert!(
             (tau.y.abs() - want.abs()).abs() < 1e-12 * want.abs().max(1e-12),
             "{tau:?} vs {want}"
+        );
+    }
+
+    #[test]
+    fn a_residual_dipole_feels_m_cross_b() {
+        let t = Torques {
+            residual_dipole_am2: [0.0, 0.0, 0.1],
+            ..Torques::default()
+        };
+        let env = Environment {
+            r: V3::new(crate::orbit::RE + 500e3, 0.0, 0.0),
+            v: V3::zeros(),
+            sun: V3::x(),
+            sun_distance_m: crate::astro::AU_M,
+            eclipse: false,
+            b: V3::new(2e-5, 0.0, 0.0),
+        };
+        // Body = ECI: (0, 0, 0.1) × (2e-5, 0, 0) = (0, 2e-6, 0) N·m.
+        let tau = torque(&t, &inertia_6u(), &qid(), &env);
+        assert!((tau - V3::new(0.0, 2e-6, 0.0)).norm() < 1e-18, "{tau:?}");
+        // Turned 90° about z, the body sees B along −y: τ = (0.1·(−2e-5)·(−1)…) = m × A B.
+        let q = qexp(&V3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2));
+        let tau = torque(&t, &inertia_6u(), &q, &env);
+        let bb = dcm(&q) * env.b;
+        assert!((tau - V3::new(0.0, 0.0, 0.1).cross(&bb)).norm() < 1e-18);
+        assert!(tau.norm() > 1.9e-6);
+    }
+
+    #[test]
+    fn solar_pressure_follows_the_inverse_square_of_the_sun_distance() {
+        let t = Torques {
+            solar_pressure: true,
+            ..Torques::default()
+        };
+        let env = |d: f64| Environment {
+            r: V3::new(crate::orbit::RE + 500e3, 0.0, 0.0),
+            v: V3::zeros(),
+            sun: V3::new(1.0, 0.3, 0.2).normalize(),
+            sun_distance_m: d,
+            eclipse: false,
+            b: V3::zeros(),
+        };
+        let i = inertia_6u();
+        let at_1au = torque(&t, &i, &qid(), &env(crate::astro::AU_M));
+        // Perihelion, 0.98329 AU: 1/0.98329² = 1.03427 times the 1 AU torque.
+        let peri = torque(&t, &i, &qid(), &env(0.98329 * crate::astro::AU_M));
+        assert!((peri.norm() / at_1au.norm() - 1.0 / 0.98329f64.powi(2)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn geodetic_height_at_the_equator_and_the_pole() {
+        // On the equator the ellipsoid's radius is a; over a pole it is b.
+        let re = crate::orbit::RE;
+        let b = re * (1.0 - 1.0 / 298.257_223_563);
+        assert!((geodetic_height_m(&V3::new(re + 500e3, 0.0, 0.0)) - 500e3).abs() < 1e-6);
+        assert!((geodetic_height_m(&V3::new(0.0, 0.0, b + 500e3)) - 500e3).abs() < 1e-6);
+        // 45°: 500 km above the ellipsoid along the normal, from the closed form of
+        // the geodetic → ECEF conversion; the approximation is within 20 m.
+        let (f, h, lat) = (1.0 / 298.257_223_563, 500e3, 45f64.to_radians());
+        let e2 = f * (2.0 - f);
+        let n = re / (1.0 - e2 * lat.sin().powi(2)).sqrt();
+        let r = V3::new((n + h) * lat.cos(), 0.0, (n * (1.0 - e2) + h) * lat.sin());
+        assert!(
+            (geodetic_height_m(&r) - h).abs() < 20.0,
+            "{}",
+            geodetic_height_m(&r)
         );
     }
 }

@@ -636,9 +636,18 @@ impl Scenario {
             "sun_sensors.filter_sigma_deg",
         )?;
         pos(self.star_tracker.rate_hz, "star_tracker.rate_hz")?;
-        nonneg(self.star_tracker.mount_error_deg, "star_tracker.mount_error_deg")?;
-        nonneg(self.sun_sensors.mount_error_deg, "sun_sensors.mount_error_deg")?;
-        nonneg(self.magnetometer.mount_error_deg, "magnetometer.mount_error_deg")?;
+        nonneg(
+            self.star_tracker.mount_error_deg,
+            "star_tracker.mount_error_deg",
+        )?;
+        nonneg(
+            self.sun_sensors.mount_error_deg,
+            "sun_sensors.mount_error_deg",
+        )?;
+        nonneg(
+            self.magnetometer.mount_error_deg,
+            "magnetometer.mount_error_deg",
+        )?;
         pos(
             self.star_tracker.accuracy_arcsec_3sigma,
             "star_tracker.accuracy_arcsec_3sigma",
@@ -687,8 +696,14 @@ impl Scenario {
         }
         pos(self.gyro.arw_deg_sqrt_s, "gyro.arw_deg_sqrt_s")?;
         nonneg(self.gyro.rrw_deg_s_sqrt_s, "gyro.rrw_deg_s_sqrt_s")?;
-        nonneg(self.gyro.bias_instability_deg_s, "gyro.bias_instability_deg_s")?;
-        pos(self.gyro.bias_instability_tau_s, "gyro.bias_instability_tau_s")?;
+        nonneg(
+            self.gyro.bias_instability_deg_s,
+            "gyro.bias_instability_deg_s",
+        )?;
+        pos(
+            self.gyro.bias_instability_tau_s,
+            "gyro.bias_instability_tau_s",
+        )?;
         if ![75.0, 150.0, 300.0].contains(&self.gyro.range_deg_s) {
             return Err(format!(
                 "gyro.range_deg_s must be 75, 150 or 300, got {}",

@@ -30,7 +30,11 @@ impl GaussMarkov {
     /// A process of stationary 1σ `sigma` and correlation time `tau_s` sampled every
     /// `dt_s`; all zero when `sigma` is 0.
     pub fn new(rng: &mut StdRng, sigma: f64, tau_s: f64, dt_s: f64) -> GaussMarkov {
-        let phi = if tau_s > 0.0 { (-dt_s / tau_s).exp() } else { 0.0 };
+        let phi = if tau_s > 0.0 {
+            (-dt_s / tau_s).exp()
+        } else {
+            0.0
+        };
         GaussMarkov {
             x: randn3(rng) * sigma,
             phi,
@@ -201,7 +205,15 @@ mod gauss_markov_tests {
         // Standard error of the variance of a process with 4000 correlation times:
         // about σ²·√(2/2000) ≈ 3 %; allow 10 %.
         assert!((var / (sigma * sigma) - 1.0).abs() < 0.1, "variance {var}");
-        assert!((acf(1) - (-0.01f64).exp()).abs() < 0.005, "lag 1: {}", acf(1));
-        assert!((acf(100) - (-1.0f64).exp()).abs() < 0.05, "lag τ: {}", acf(100));
+        assert!(
+            (acf(1) - (-0.01f64).exp()).abs() < 0.005,
+            "lag 1: {}",
+            acf(1)
+        );
+        assert!(
+            (acf(100) - (-1.0f64).exp()).abs() < 0.05,
+            "lag τ: {}",
+            acf(100)
+        );
     }
 }

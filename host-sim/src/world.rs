@@ -42,6 +42,8 @@ pub struct World {
     dipole: Dipole,
     gps_s0: f64,
     sun_at: f64,
+    /// Distance to the Sun, m.
+    pub sun_distance_m: f64,
     steps: u64,
 }
 
@@ -99,6 +101,7 @@ impl World {
                 sc.field.dipole_pole_lon_deg,
             ),
             sun_at: f64::NEG_INFINITY,
+            sun_distance_m: astro::AU_M,
             steps: 0,
         };
         w.evaluate()?;
@@ -136,7 +139,9 @@ impl World {
             r: self.orbit.r,
             v: self.orbit.v,
             sun: self.sun_eci,
+            sun_distance_m: self.sun_distance_m,
             eclipse: self.eclipse,
+            b: self.b_eci,
         };
         let tau = dynamics::torque(&self.sc_torques, &self.inertia, &self.att.q, &env);
         let (next, wm) = dynamics::step(&self.att, &self.inertia, &self.inertia_inv, &tau, dt);
@@ -154,7 +159,9 @@ impl World {
     fn evaluate(&mut self) -> Result<(), SimError> {
         let epoch = self.epoch();
         if self.t - self.sun_at >= 1.0 - 1e-9 {
-            self.sun_eci = astro::sun_eci_with(&self.prec, &epoch).normalize();
+            let sun = astro::sun_eci_with(&self.prec, &epoch);
+            self.sun_distance_m = sun.norm();
+            self.sun_eci = sun.normalize();
             self.sun_at = self.t;
         }
         self.eclipse = astro::in_shadow(&self.orbit.r, &self.sun_eci, orbit::RE);

@@ -6,7 +6,9 @@ use host_sim::scenario::Scenario;
 fn mean_error_deg(series: &[host_sim::record::Sample], from: f64) -> [f64; 3] {
     let s: Vec<_> = series.iter().filter(|x| x.t >= from).collect();
     let n = s.len() as f64;
-    core::array::from_fn(|i| s.iter().map(|x| x.err[i]).sum::<f64>() / n * 180.0 / std::f64::consts::PI)
+    core::array::from_fn(|i| {
+        s.iter().map(|x| x.err[i]).sum::<f64>() / n * 180.0 / std::f64::consts::PI
+    })
 }
 
 /// A star tracker mounted off its configured mounting moves the estimate by exactly
@@ -33,7 +35,10 @@ fn a_star_tracker_mounting_error_is_the_attitude_error() {
         let m = mean_error_deg(&r.series, 500.0);
         for i in 0..3 {
             // The filter's 0.02° noise averaged over 1500 samples: far below 0.005°.
-            assert!((m[i] + e[i]).abs() < 0.005, "axis {i}: mean error {m:?}, mounting {e:?}");
+            assert!(
+                (m[i] + e[i]).abs() < 0.005,
+                "axis {i}: mean error {m:?}, mounting {e:?}"
+            );
         }
     }
 }
