@@ -72,6 +72,21 @@ impl Epoch {
         })
     }
 
+    /// ISO 8601 to the millisecond, `YYYY-MM-DDTHH:MM:SS.sssZ` (what [`Epoch::parse`]
+    /// reads back).
+    pub fn to_iso(&self) -> String {
+        let ms_total = (self.sec * 1000.0).round() as i64;
+        let days = ms_total.div_euclid(86_400_000);
+        let ms = ms_total.rem_euclid(86_400_000);
+        let (y, mo, d) = calendar(self.jd0 + days as f64);
+        let (h, m, s) = (ms / 3_600_000, ms / 60_000 % 60, ms % 60_000);
+        format!(
+            "{y:04}-{mo:02}-{d:02}T{h:02}:{m:02}:{:02}.{:03}Z",
+            s / 1000,
+            s % 1000
+        )
+    }
+
     /// This instant plus `dt` seconds.
     pub fn plus(&self, dt: f64) -> Epoch {
         Epoch {
@@ -99,7 +114,6 @@ impl Epoch {
     }
 }
 
-/// Julian day number at 0h UTC (Meeus, *Astronomical Algorithms*, ch. 7).
 /// Days in month `m` (1–12) of year `y`, Gregorian calendar.
 pub fn days_in_month(y: i32, m: u32) -> u32 {
     let leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
@@ -111,6 +125,7 @@ pub fn days_in_month(y: i32, m: u32) -> u32 {
     }
 }
 
+/// Julian day number at 0h UTC (Meeus, *Astronomical Algorithms*, ch. 7).
 pub fn julian_day(y: i32, m: u32, d: u32) -> f64 {
     let (y, m) = if m <= 2 { (y - 1, m + 12) } else { (y, m) };
     let a = (f64::from(y) / 100.0).floor();

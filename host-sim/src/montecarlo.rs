@@ -186,7 +186,11 @@ pub fn fly_runs(
                     log: false,
                     series_every: every,
                 };
-                let r = catch_unwind(AssertUnwindSafe(|| run(sc, opts)));
+                // The run's own geometry when the scenario disperses it.
+                let r = catch_unwind(AssertUnwindSafe(|| {
+                    let sc_i = sc.dispersed(seed).map_err(SimError::Scenario)?;
+                    run(&sc_i, opts)
+                }));
                 bar.inc(1);
                 let result = match r {
                     Ok(Ok(r)) => Ok((r.summary, r.series)),
@@ -614,13 +618,15 @@ pub fn write(dir: &std::path::Path, mc: &MonteCarlo) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("montecarlo.csv"))?);
     writeln!(
         w,
-        "seed,rms_x_deg,rms_y_deg,rms_z_deg,bias_rms_x_deg_s,bias_rms_y_deg_s,bias_rms_z_deg_s,max_error_deg,nees_mean,nis_star,nis_sun1,nis_sun2,nis_mag,used_star,gated_star,used_sun1,gated_sun1,used_sun2,gated_sun2,used_mag,gated_mag"
+        "seed,epoch_utc,raan_deg,rms_x_deg,rms_y_deg,rms_z_deg,bias_rms_x_deg_s,bias_rms_y_deg_s,bias_rms_z_deg_s,max_error_deg,nees_mean,nis_star,nis_sun1,nis_sun2,nis_mag,used_star,gated_star,used_sun1,gated_sun1,used_sun2,gated_sun2,used_mag,gated_mag"
     )?;
     for s in &mc.runs {
         writeln!(
             w,
-            "{},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{}",
+            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{}",
             s.seed,
+            s.epoch_utc,
+            s.raan_deg,
             s.rms_deg[0],
             s.rms_deg[1],
             s.rms_deg[2],

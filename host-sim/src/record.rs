@@ -84,6 +84,12 @@ pub struct Summary {
     pub scenario: String,
     /// Master seed.
     pub seed: u64,
+    /// RAAN flown, deg (drawn per run under `[dispersion]`).
+    pub raan_deg: f64,
+    /// Initial attitude flown, 3-2-1 Euler angles ECI → body, deg.
+    pub initial_euler_321_deg: [f64; 3],
+    /// Initial body rate flown, rad/s.
+    pub initial_rate_rad_s: [f64; 3],
     /// Start, UTC.
     pub epoch_utc: String,
     /// Truth field model.

@@ -345,6 +345,9 @@ pub fn fly(
     let summary = Summary {
         scenario: sc.name.clone(),
         seed,
+        raan_deg: sc.orbit.raan_deg,
+        initial_euler_321_deg: sc.attitude.euler_321_deg,
+        initial_rate_rad_s: world.initial_rate.into(),
         epoch_utc: sc.epoch_utc.clone(),
         field_model: sc.field.truth.name().into(),
         flight_field_model: sc.field.flight.name().into(),

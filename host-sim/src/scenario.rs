@@ -341,6 +341,35 @@ impl Default for FilterTuning {
     }
 }
 
+/// Geometry a Monte Carlo draws per run (each run's own random stream), so a set
+/// covers the mission rather than one trajectory. All off by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Dispersion {
+    /// The epoch moves uniformly by up to this many days after `epoch_utc` (the Sun's
+    /// direction, the Earth's orientation, the field).
+    pub epoch_span_days: f64,
+    /// The RAAN is drawn uniformly in `orbit.raan_deg` ± this, degrees (with the
+    /// epoch, the β angle and the eclipse length).
+    pub raan_span_deg: f64,
+    /// The initial attitude is drawn uniformly over all attitudes (instead of
+    /// `attitude.euler_321_deg`).
+    pub random_attitude: bool,
+    /// Each initial body-rate axis is drawn uniformly in ± this, °/s (instead of
+    /// `attitude.rate_rad_s`); 0: the configured rate.
+    pub rate_span_deg_s: f64,
+}
+
+impl Dispersion {
+    /// Any geometry is drawn.
+    pub fn any(&self) -> bool {
+        self.epoch_span_days > 0.0
+            || self.raan_span_deg > 0.0
+            || self.random_attitude
+            || self.rate_span_deg_s > 0.0
+    }
+}
+
 /// One run's complete description.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -377,6 +406,8 @@ pub struct Scenario {
     pub gps: GpsConfig,
     /// Commands from the ground.
     pub ground: GroundConfig,
+    /// Geometry drawn per Monte Carlo run (`[dispersion]`).
+    pub dispersion: Dispersion,
     /// Injected faults (`[[faults]]`, see [`crate::faults`]).
     pub faults: Vec<crate::faults::Fault>,
 }
@@ -400,6 +431,7 @@ impl Default for Scenario {
             filter: FilterTuning::default(),
             gps: GpsConfig::default(),
             ground: GroundConfig::default(),
+            dispersion: Dispersion::default(),
             faults: Vec::new(),
         }
     }
@@ -460,6 +492,42 @@ impl Scenario {
             self.metrics_from_s = t;
         }
         self
+    }
+
+    /// This scenario with its `[dispersion]` drawn for the run of seed `seed` (its own
+    /// random stream): the epoch, RAAN, initial attitude and rate it flies. Without
+    /// dispersion, the scenario unchanged.
+    pub fn dispersed(&self, seed: u64) -> Result<Scenario, String> {
+        let d = &self.dispersion;
+        if !d.any() {
+            return Ok(self.clone());
+        }
+        use rand::Rng;
+        let mut rng = crate::devices::rng_for(seed, 13);
+        let mut sc = self.clone();
+        if d.epoch_span_days > 0.0 {
+            let e = crate::astro::Epoch::parse(&self.epoch_utc).map_err(|e| e.to_string())?;
+            let dt = rng.gen_range(0.0..=d.epoch_span_days) * crate::astro::DAY_S;
+            sc.epoch_utc = e.plus(dt).to_iso();
+        }
+        if d.raan_span_deg > 0.0 {
+            sc.orbit.raan_deg += rng.gen_range(-d.raan_span_deg..=d.raan_span_deg);
+        }
+        if d.random_attitude {
+            // Uniform on SO(3): a uniformly random unit quaternion (Shoemake).
+            let q = crate::sensors::randn4(&mut rng).normalize();
+            let a = crate::math::dcm(&q);
+            // 3-2-1 angles of A = R1(roll) R2(pitch) R3(yaw).
+            let yaw = a[(0, 1)].atan2(a[(0, 0)]);
+            let pitch = (-a[(0, 2)]).clamp(-1.0, 1.0).asin();
+            let roll = a[(1, 2)].atan2(a[(2, 2)]);
+            sc.attitude.euler_321_deg = [yaw, pitch, roll].map(f64::to_degrees);
+        }
+        if d.rate_span_deg_s > 0.0 {
+            let r = d.rate_span_deg_s.to_radians();
+            sc.attitude.rate_rad_s = Some(std::array::from_fn(|_| rng.gen_range(-r..=r)));
+        }
+        Ok(sc)
     }
 
     /// The scenario with `KEY=VALUE` assignments applied in order: KEY a dotted path
@@ -714,7 +782,9 @@ impl Scenario {
             crate::astro::Epoch::parse(&self.epoch_utc).map_err(|e| format!("epoch_utc: {e}"))?;
         // WMM2025 is valid 2025.0–2030.0 (NOAA/BGS, the model's own validity window).
         let uses_wmm = [self.field.truth, self.field.flight].contains(&FieldModel::Wmm);
-        let end = epoch.plus(self.duration_s.unwrap_or(0.0));
+        let end = epoch.plus(
+            self.duration_s.unwrap_or(0.0) + self.dispersion.epoch_span_days * crate::astro::DAY_S,
+        );
         let year = |e: &crate::astro::Epoch| 2000.0 + (e.jd() - crate::astro::JD_J2000) / 365.25;
         if uses_wmm && !(year(&epoch) >= 2025.0 && year(&end) < 2030.0) {
             return Err(format!(

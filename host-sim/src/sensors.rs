@@ -49,6 +49,16 @@ impl GaussMarkov {
     }
 }
 
+/// A standard-normal 4-vector (a uniformly random quaternion once normalised).
+pub fn randn4(rng: &mut StdRng) -> nalgebra::Vector4<f64> {
+    nalgebra::Vector4::new(
+        rng.sample(StandardNormal),
+        rng.sample(StandardNormal),
+        rng.sample(StandardNormal),
+        rng.sample(StandardNormal),
+    )
+}
+
 /// `I + E` with scale errors on the diagonal and misalignments off it, each uniform.
 pub fn scale_misalignment(rng: &mut StdRng, scale: f64, misalignment: f64) -> M3 {
     let mut m = M3::identity();

@@ -23,6 +23,8 @@ pub struct World {
     pub orbit: OrbitState,
     /// Attitude and body rate.
     pub att: AttitudeState,
+    /// The body rate at the start, rad/s.
+    pub initial_rate: V3,
     /// Mean body rate over the last step, rad/s (what an integrating gyro sees).
     pub w_mean: V3,
     /// Unit Sun direction, ECI.
@@ -83,6 +85,7 @@ impl World {
             t: 0.0,
             orbit: elements.to_state(),
             att: AttitudeState { q: q0, w: w0 },
+            initial_rate: w0,
             w_mean: w0,
             sun_eci: V3::zeros(),
             eclipse: false,

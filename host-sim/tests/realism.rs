@@ -42,3 +42,60 @@ fn a_star_tracker_mounting_error_is_the_attitude_error() {
         }
     }
 }
+
+/// The dispersion draws what it says: epochs uniform over the span, RAAN uniform in
+/// its band, attitudes uniform over all rotations (the mean rotation angle of a
+/// uniformly random rotation is π/2 + 2/π = 2.2074 rad), rates uniform in their band;
+/// and a dispersed Monte Carlo flies.
+#[test]
+fn dispersion_draws_the_mission_not_one_trajectory() {
+    let mut sc = Scenario::built_in("thesis-4")
+        .expect("built-in")
+        .with_duration(Some(600.0))
+        .with_metrics_from(Some(100.0));
+    sc.dispersion.epoch_span_days = 365.0;
+    sc.dispersion.raan_span_deg = 90.0;
+    sc.dispersion.random_attitude = true;
+    sc.dispersion.rate_span_deg_s = 0.5;
+    sc.validate().expect("valid");
+    let e0 = host_sim::astro::Epoch::parse(&sc.epoch_utc)
+        .expect("epoch")
+        .jd();
+    let n = 4000;
+    let (mut days, mut angle, mut raan_abs, mut rate_abs) = (0.0, 0.0, 0.0, 0.0);
+    for seed in 0..n {
+        let d = sc.dispersed(seed).expect("dispersed");
+        let jd = host_sim::astro::Epoch::parse(&d.epoch_utc)
+            .expect("reads back")
+            .jd();
+        assert!((0.0..=365.0 + 1e-6).contains(&(jd - e0)));
+        days += (jd - e0) / n as f64;
+        assert!(d.orbit.raan_deg.abs() <= 90.0);
+        raan_abs += d.orbit.raan_deg.abs() / n as f64;
+        let [yaw, pitch, roll] = d.attitude.euler_321_deg.map(f64::to_radians);
+        let a = host_sim::math::r1(roll) * host_sim::math::r2(pitch) * host_sim::math::r3(yaw);
+        angle += ((a.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos() / n as f64;
+        let w = d.attitude.rate_rad_s.expect("rate drawn");
+        assert!(w.iter().all(|x| x.abs() <= 0.5f64.to_radians()));
+        rate_abs += w[0].abs().to_degrees() / n as f64;
+    }
+    // Standard errors over 4000 draws: 1.7 days, 0.4°, 0.012 rad, 0.002 °/s.
+    assert!((days - 182.5).abs() < 7.0, "mean offset {days} days");
+    assert!((raan_abs - 45.0).abs() < 2.0, "mean |ΔRAAN| {raan_abs}");
+    let want = std::f64::consts::FRAC_PI_2 + 2.0 / std::f64::consts::PI;
+    assert!(
+        (angle - want).abs() < 0.05,
+        "mean rotation angle {angle} vs {want}"
+    );
+    assert!((rate_abs - 0.25).abs() < 0.01, "mean |rate| {rate_abs}");
+    // Four dispersed runs fly, each with its own geometry in its summary.
+    let mc = host_sim::montecarlo::monte_carlo(&sc, 4, 9, 20, false).expect("set");
+    assert!(
+        mc.aggregate.failures.is_empty(),
+        "{:?}",
+        mc.aggregate.failures
+    );
+    let epochs: std::collections::BTreeSet<_> =
+        mc.runs.iter().map(|r| r.epoch_utc.clone()).collect();
+    assert_eq!(epochs.len(), 4);
+}
