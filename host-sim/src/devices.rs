@@ -79,6 +79,10 @@ pub struct Instruments {
     sc: Scenario,
     /// The last gyro output (rad/s), for the measurement log.
     pub last_gyro: V3,
+    /// The scenario flown.
+    pub scenario: Scenario,
+    /// The tracker's latest image gave a valid solution (for `truth.csv`).
+    pub star_valid: bool,
     /// Simulation time for the bus faults, s.
     clock: Rc<std::cell::Cell<f64>>,
     /// Fault state: the gyro steps applied, each stuck axis's held value, the last
@@ -226,6 +230,8 @@ impl Instruments {
             gps_next_s: world.gps_s().ceil(),
             sc: sc.clone(),
             last_gyro: V3::zeros(),
+            star_valid: false,
+            scenario: sc.clone(),
             clock,
             bias_steps_applied: vec![false; sc.faults.len()],
             stuck_mag: vec![None; sc.faults.len()],
@@ -238,6 +244,18 @@ impl Instruments {
         };
         inst.observe(world, false);
         (inst, devices)
+    }
+
+    /// Whether the tracker's latest image gave a valid solution (false when it is
+    /// not fitted).
+    pub fn star_tracker_valid(&self) -> bool {
+        self.sc.star_tracker.enabled && self.star_valid
+    }
+
+    /// Whether the Sun is inside sun sensor `i`'s field of view and not eclipsed.
+    pub fn sun_visible(&self, world: &World, i: usize) -> bool {
+        let s = self.sun_mounts[i] * (dcm(&world.att.q) * world.sun_eci);
+        !world.eclipse && s.z >= self.sc.sun_sensors.fov_deg.to_radians().cos()
     }
 
     /// The effective gyro bias now: bias plus the scale/misalignment error times the
@@ -415,8 +433,10 @@ impl Instruments {
             } else {
                 self.stuck_q = Some(noisy.into());
             }
+            self.star_valid = false;
             if !outage {
                 let valid = !invalid && !inside(img, &self.sc.star_tracker.outages);
+                self.star_valid = valid;
                 *self.solution.borrow_mut() = Some(StarSolution {
                     q: noisy.into(),
                     rate_rad_s: world.att.w.into(),

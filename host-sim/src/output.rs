@@ -10,10 +10,18 @@ use crate::run::{Logs, Summary};
 /// Write the four files into `dir` (created if missing).
 pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<()> {
     fs::create_dir_all(dir)?;
+    let epoch = format!("t: s since epoch_utc {}", summary.epoch_utc);
     let mut w = BufWriter::new(File::create(dir.join("truth.csv"))?);
-    writeln!(w, "t,q1,q2,q3,q4,wx,wy,wz,bx,by,bz,rx,ry,rz")?;
+    writeln!(
+        w,
+        "# truth.csv: {epoch}; q1..q4: true attitude quaternion ECI (J2000) → body, scalar last; wx..wz: body rate, body axes, rad/s; bx..bz: effective gyro bias (bias + scale/misalignment error × rate), body axes, rad/s; rx..rz: position, ECI (J2000), m; eclipse: 1 in the Earth's shadow; sun1_visible, sun2_visible: 1 with the Sun inside the sensor's field of view and not eclipsed; star_valid: 1 when the tracker's latest image gave a valid solution"
+    )?;
+    writeln!(
+        w,
+        "t,q1,q2,q3,q4,wx,wy,wz,bx,by,bz,rx,ry,rz,eclipse,sun1_visible,sun2_visible,star_valid"
+    )?;
     for r in &logs.truth {
-        writeln!(
+        write!(
             w,
             "{:.3},{:.10},{:.10},{:.10},{:.10},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.3},{:.3},{:.3}",
             r.t,
@@ -31,9 +39,22 @@ pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<
             r.r.y,
             r.r.z
         )?;
+        let b = |x: bool| u8::from(x);
+        writeln!(
+            w,
+            ",{},{},{},{}",
+            b(r.eclipse),
+            b(r.sun_visible[0]),
+            b(r.sun_visible[1]),
+            b(r.star_valid)
+        )?;
     }
     w.flush()?;
     let mut w = BufWriter::new(File::create(dir.join("measurements.csv"))?);
+    writeln!(
+        w,
+        "# measurements.csv: {epoch}; every measurement as the driver decoded it, m1..m4 by sensor: gyro body rate, body axes, rad/s; star quaternion ECI (J2000) → body from the tracker, scalar last; sun1, sun2 unit Sun vector, sensor frame; mag field, body axes, T; r1..r3: the ECI (J2000) reference the filter was given (unit Sun vector; field, T)"
+    )?;
     writeln!(w, "t,sensor,m1,m2,m3,m4,r1,r2,r3")?;
     for m in &logs.meas {
         write!(
@@ -51,6 +72,10 @@ pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<
     }
     w.flush()?;
     let mut w = BufWriter::new(File::create(dir.join("estimate.csv"))?);
+    writeln!(
+        w,
+        "# estimate.csv: {epoch}; the attitude telemetry as the ground decoded it: q1..q4 estimated quaternion ECI (J2000) → body, scalar last; bx..bz gyro bias estimate, body axes, rad/s; s1..s3 attitude error 1σ, rad, s4..s6 bias 1σ, rad/s"
+    )?;
     writeln!(w, "t,q1,q2,q3,q4,bx,by,bz,s1,s2,s3,s4,s5,s6")?;
     for e in &logs.est {
         write!(w, "{:.3}", e.t)?;

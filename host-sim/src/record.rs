@@ -160,6 +160,12 @@ pub struct TruthRow {
     pub bias: V3,
     /// ECI position, m.
     pub r: V3,
+    /// In the Earth's shadow.
+    pub eclipse: bool,
+    /// The Sun inside each sun sensor's field of view and not eclipsed.
+    pub sun_visible: [bool; 2],
+    /// The star tracker's latest image gave a valid solution.
+    pub star_valid: bool,
 }
 
 /// One row of `measurements.csv`.

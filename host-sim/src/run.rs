@@ -413,6 +413,9 @@ fn log_step(l: &mut Logs, inst: &Instruments, world: &World, offered: &[Measurem
         w: world.att.w,
         bias: inst.effective_bias(world),
         r: world.orbit.r,
+        eclipse: world.eclipse,
+        sun_visible: [inst.sun_visible(world, 0), inst.sun_visible(world, 1)],
+        star_valid: inst.star_tracker_valid(),
     });
     if t > 0.0 {
         let g = inst.last_gyro;
@@ -447,7 +450,7 @@ fn log_step(l: &mut Logs, inst: &Instruments, world: &World, offered: &[Measurem
                 });
                 if let Some(qe) = before {
                     let mount = match v.slot {
-                        0 | 1 => inst.sun_mounts[usize::from(v.slot)],
+                        0 | 1 => crate::onboard::sun_mount(&inst.scenario, usize::from(v.slot)),
                         _ => M3::identity(),
                     };
                     let bn = V3::from(b).normalize();
@@ -457,8 +460,9 @@ fn log_step(l: &mut Logs, inst: &Instruments, world: &World, offered: &[Measurem
                 }
             }
             Measurement::Star(s) => {
-                // As the body attitude: A(q_body) = Cᵀ A(q_tracker).
-                let q_mount = crate::math::dcm_to_q(&inst.star_mount);
+                // As the body attitude the flight software takes it: A(q_body) = Cᵀ
+                // A(q_tracker), C the configured mounting.
+                let q_mount = crate::math::dcm_to_q(&star_mount(&inst.scenario));
                 let q_tr = Q::from(s.q_eci_to_tracker.map(f64::from));
                 let q = qmul(&crate::math::qconj(&q_mount), &q_tr);
                 l.meas.push(MeasRow {

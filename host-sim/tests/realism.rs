@@ -99,3 +99,36 @@ fn dispersion_draws_the_mission_not_one_trajectory() {
         mc.runs.iter().map(|r| r.epoch_utc.clone()).collect();
     assert_eq!(epochs.len(), 4);
 }
+
+/// truth.csv's eclipse flag against the cylindrical shadow's closed form: with the Sun
+/// in the orbit plane (thesis-4 at the March equinox, RAAN 0, so β ≈ 0) a circular
+/// orbit spends asin(R/r)/π of its period in the shadow (0.3779 at 500 km); a sun
+/// sensor can only see the Sun outside it.
+#[test]
+fn the_eclipse_column_matches_the_shadow_geometry() {
+    let sc = Scenario::built_in("thesis-4").expect("built-in");
+    let r = run(
+        &sc,
+        RunOptions {
+            seed: 1,
+            log: true,
+            series_every: 0,
+        },
+    )
+    .expect("run");
+    let logs = r.logs.expect("logs");
+    let n = logs.truth.len() as f64;
+    let frac = logs.truth.iter().filter(|t| t.eclipse).count() as f64 / n;
+    let re = host_sim::orbit::RE;
+    let want = (re / (re + 500e3)).asin() / std::f64::consts::PI;
+    assert!(
+        (frac - want).abs() < 0.002,
+        "eclipse fraction {frac} vs {want}"
+    );
+    assert!(
+        logs.truth
+            .iter()
+            .all(|t| !(t.eclipse && (t.sun_visible[0] || t.sun_visible[1])))
+    );
+    assert!(logs.truth.iter().any(|t| t.sun_visible[0]));
+}

@@ -54,7 +54,13 @@ pub fn record_inputs() -> Result<(), String> {
         .map_err(|e| format!("measurements.csv: {e}"))?;
     let mut flags = vec![0u32; STEPS];
     let mut words = vec![[0f32; WORDS]; STEPS];
-    for (n, line) in csv.lines().enumerate().skip(1) {
+    // The first line names units and frames, the second the columns.
+    for (n, line) in csv
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#'))
+        .skip(1)
+    {
         let c: Vec<&str> = line.split(',').collect();
         if c.len() != 9 {
             return Err(format!(
