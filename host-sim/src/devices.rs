@@ -63,6 +63,12 @@ pub struct Instruments {
     bias_gm: GaussMarkov,
     rng_gm: StdRng,
     mag_noise_t: f64,
+    /// The external field perturbation (ECI, T) and its random stream.
+    field_ext: GaussMarkov,
+    rng_ext: StdRng,
+    /// The on-board field model's error against the field flown (external part
+    /// included), accumulated per step: Σ|ΔB|², the count, the largest |ΔB|, T.
+    pub field_error: (f64, u64, f64),
     star_sigma: V3,
     q_mount: Q,
     star_period: f64,
@@ -153,6 +159,7 @@ impl Instruments {
         // else differently.
         let mut rng_mount = rng_for(seed, 11);
         let mut rng_gm = rng_for(seed, 12);
+        let mut rng_ext = rng_for(seed, 14);
         let mut mount_err = |sd_deg: f64| randn3(&mut rng_mount) * (sd_deg * deg);
         let mount_errors = [
             mount_err(sc.sun_sensors.mount_error_deg),
@@ -211,6 +218,14 @@ impl Instruments {
             ),
             rng_gm,
             mag_noise_t: sc.magnetometer.noise_t,
+            field_ext: GaussMarkov::new(
+                &mut rng_ext,
+                sc.field.external_sigma_t,
+                sc.field.external_tau_s,
+                dt,
+            ),
+            rng_ext,
+            field_error: (0.0, 0, 0.0),
             star_sigma: V3::new(
                 sc.star_tracker.accuracy_arcsec_3sigma,
                 sc.star_tracker.accuracy_arcsec_3sigma,
@@ -307,7 +322,19 @@ impl Instruments {
             self.gyro_bias = b_next;
         }
         self.last_gyro = gyro;
-        let mut mag = self.mag_sf * (self.mag_mount * a * world.b_eci)
+        let b_true = if self.sc.field.external_sigma_t > 0.0 {
+            if stepped {
+                self.field_ext.step(&mut self.rng_ext);
+            }
+            world.b_eci + self.field_ext.x
+        } else {
+            world.b_eci
+        };
+        let db = (b_true - world.b_flight_eci).norm();
+        self.field_error.0 += db * db;
+        self.field_error.1 += 1;
+        self.field_error.2 = self.field_error.2.max(db);
+        let mut mag = self.mag_sf * (self.mag_mount * a * b_true)
             + self.mag_bias
             + randn3(&mut self.rng_mag) * self.mag_noise_t;
         self.mag_faults(t, &mut mag);

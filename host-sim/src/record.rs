@@ -96,6 +96,9 @@ pub struct Summary {
     pub field_model: String,
     /// On-board field model for the filter's references.
     pub flight_field_model: String,
+    /// The on-board field model's error against the field flown, along the run (at
+    /// the true position, external perturbation included): RMS and largest, nT.
+    pub onboard_field_error_nt: [f64; 2],
     /// Sun-sensor mountings.
     pub mounting: std::collections::BTreeMap<String, Mounting>,
     /// Simulated time, s.

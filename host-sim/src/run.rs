@@ -351,6 +351,10 @@ pub fn fly(
         epoch_utc: sc.epoch_utc.clone(),
         field_model: sc.field.truth.name().into(),
         flight_field_model: sc.field.flight.name().into(),
+        onboard_field_error_nt: {
+            let (ss, n, max) = inst.field_error;
+            [(ss / n.max(1) as f64).sqrt() * 1e9, max * 1e9]
+        },
         mounting,
         duration_s: n_steps as f64 * dt,
         metrics_from_s: sc.metrics_from_s,

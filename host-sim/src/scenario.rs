@@ -78,6 +78,13 @@ pub struct FieldConfig {
     pub dipole_tilt_deg: f64,
     /// East longitude of the northern geomagnetic pole, degrees.
     pub dipole_pole_lon_deg: f64,
+    /// External (magnetospheric and ionospheric) field no model carries, as a
+    /// first-order Gauss–Markov perturbation per ECI axis added to the truth field:
+    /// stationary 1σ, T (quiet-time LEO disturbances are tens of nT, storms hundreds);
+    /// 0: none.
+    pub external_sigma_t: f64,
+    /// Its correlation time, s.
+    pub external_tau_s: f64,
 }
 
 impl Default for FieldConfig {
@@ -88,6 +95,8 @@ impl Default for FieldConfig {
             dipole_b0_t: 29.4e-6,
             dipole_tilt_deg: 11.7,
             dipole_pole_lon_deg: -72.7,
+            external_sigma_t: 0.0,
+            external_tau_s: 1800.0,
         }
     }
 }

@@ -33,6 +33,9 @@ pub struct World {
     pub eclipse: bool,
     /// Magnetic field, ECI, T.
     pub b_eci: V3,
+    /// The on-board model's field at the true position and time, T (the same as
+    /// `b_eci` when the scenario flies one model for both).
+    pub b_flight_eci: V3,
     /// Orbital period, s.
     pub period_s: f64,
     epoch0: Epoch,
@@ -41,6 +44,7 @@ pub struct World {
     inertia_inv: M3,
     sc_torques: dynamics::Torques,
     field: field::FieldModel,
+    flight_field: field::FieldModel,
     dipole: Dipole,
     gps_s0: f64,
     sun_at: f64,
@@ -90,6 +94,7 @@ impl World {
             sun_eci: V3::zeros(),
             eclipse: false,
             b_eci: V3::zeros(),
+            b_flight_eci: V3::zeros(),
             period_s,
             prec: astro::precession(epoch0.centuries()),
             gps_s0: (epoch0.jd() - JD_GPS_EPOCH) * 86_400.0 + sc.gps.leap_s,
@@ -98,6 +103,7 @@ impl World {
             inertia_inv,
             sc_torques: sc.torques,
             field: sc.field.truth,
+            flight_field: sc.field.flight,
             dipole: Dipole::new(
                 sc.field.dipole_b0_t,
                 sc.field.dipole_tilt_deg,
@@ -171,6 +177,18 @@ impl World {
         self.b_eci =
             field::field_eci_with(self.field, &self.dipole, &self.orbit.r, &epoch, &self.prec)
                 .map_err(|e| SimError::Field(e.to_string()))?;
+        self.b_flight_eci = if self.flight_field == self.field {
+            self.b_eci
+        } else {
+            field::field_eci_with(
+                self.flight_field,
+                &self.dipole,
+                &self.orbit.r,
+                &epoch,
+                &self.prec,
+            )
+            .map_err(|e| SimError::Field(e.to_string()))?
+        };
         Ok(())
     }
 }

@@ -132,3 +132,37 @@ fn the_eclipse_column_matches_the_shadow_geometry() {
     );
     assert!(logs.truth.iter().any(|t| t.sun_visible[0]));
 }
+
+/// The on-board field model's error report: exactly 0 when truth and board fly the
+/// same model; with an external perturbation of 1σ 100 nT per axis (τ = 60 s, one
+/// orbit ≈ 95 τ) it is √3 × 100 nT RMS, the perturbation's own closed form.
+#[test]
+fn the_onboard_field_error_is_reported_along_the_orbit() {
+    let fly = |sc: &Scenario| {
+        run(
+            sc,
+            RunOptions {
+                seed: 2,
+                log: false,
+                series_every: 0,
+            },
+        )
+        .expect("run")
+        .summary
+    };
+    let sc = Scenario::built_in("thesis-3").expect("built-in");
+    assert_eq!(fly(&sc).onboard_field_error_nt, [0.0, 0.0]);
+    let mut ext = sc.clone();
+    ext.field.external_sigma_t = 100e-9;
+    ext.field.external_tau_s = 60.0;
+    let s = fly(&ext);
+    let want = 3f64.sqrt() * 100.0;
+    // 95 correlation times, 3 axes: the sample RMS is within about ±10 % (1σ ≈ 5 %).
+    assert!(
+        (s.onboard_field_error_nt[0] / want - 1.0).abs() < 0.15,
+        "{:?} vs {want}",
+        s.onboard_field_error_nt
+    );
+    // The filter still flies: 100 nT is 0.2° of a 30 µT field.
+    assert!(s.rms_deg.iter().all(|x| *x < 2.0), "{:?}", s.rms_deg);
+}
