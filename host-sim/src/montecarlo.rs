@@ -569,9 +569,11 @@ fn aggregate(
         ("mag", 2.0, nis(&|s| s.nis_mean.mag)),
     ] {
         if let Some(v) = value {
-            // The sun sensors are deliberately de-weighted (1° for a 0.1° error), so
-            // their NIS is expected far below 2: only an upper bound applies.
-            let lo = if name.starts_with("sun") {
+            // The sun sensors are deliberately de-weighted (2° for a 0.1° error), so
+            // their NIS is expected far below 2: only an upper bound applies; the same
+            // for a magnetometer the filter is told more than its noise.
+            let mag_deweighted = sc.magnetometer.filter_sigma() > sc.magnetometer.noise_t;
+            let lo = if name.starts_with("sun") || (name == "mag" && mag_deweighted) {
                 0.0
             } else {
                 0.85 * dof

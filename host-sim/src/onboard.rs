@@ -95,7 +95,7 @@ pub fn filter_config(sc: &Scenario) -> FilterConfig {
             Some(VectorSensorFigures {
                 dcm_body_to_sensor: rows(&M3::identity()),
                 noise: VectorNoise::FieldRms {
-                    noise: sc.magnetometer.noise_t as f32,
+                    noise: sc.magnetometer.filter_sigma() as f32,
                     magnitude: 30e-6,
                 },
             }),
@@ -141,7 +141,7 @@ pub fn app_config(sc: &Scenario) -> AppConfig {
         tick_hz: tick_hz as u16,
         star_every: every(sc.star_tracker.enabled, tick_hz, sc.star_tracker.rate_hz),
         mag_every: every(sc.magnetometer.enabled, tick_hz, sc.magnetometer.rate_hz),
-        mag_noise_t: sc.magnetometer.noise_t as f32,
+        mag_noise_t: sc.magnetometer.filter_sigma() as f32,
         star_lost_s: (10.0 / sc.star_tracker.rate_hz) as f32,
         housekeeping_every: tick_hz as u16,
         imu_fault_limit: 20,

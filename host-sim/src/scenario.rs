@@ -159,6 +159,10 @@ pub struct MagConfig {
     /// What the on-board calibration leaves of the scale and misalignment errors
     /// (fraction of each drawn error); 0 is a perfect ground calibration.
     pub calibration_residual: f64,
+    /// The per-axis noise the flight filter is told, T (absent: `noise_t`). Larger
+    /// than the noise when the readings carry errors correlated over the mission
+    /// (mounting, calibration, field model) that the filter does not model.
+    pub filter_sigma_t: Option<f64>,
     /// Mounting knowledge error: each run draws the true mounting as the configured
     /// one turned by a rotation of this 1σ per axis (sensor frame), deg; the flight
     /// configuration keeps the configured mounting. 0: known exactly.
@@ -175,8 +179,16 @@ impl Default for MagConfig {
             misalignment: 0.0028,
             bias_t: 4e-7,
             calibration_residual: 0.0,
+            filter_sigma_t: None,
             mount_error_deg: 0.0,
         }
+    }
+}
+
+impl MagConfig {
+    /// The per-axis noise the flight filter is told, T.
+    pub fn filter_sigma(&self) -> f64 {
+        self.filter_sigma_t.unwrap_or(self.noise_t)
     }
 }
 
@@ -458,12 +470,15 @@ pub fn thesis_rms_deg(name: &str) -> Option<[f64; 3]> {
 }
 
 /// Names of the built-in scenarios.
-pub const BUILT_IN: [&str; 4] = ["thesis-1", "thesis-2", "thesis-3", "thesis-4"];
+pub const BUILT_IN: [&str; 5] = ["thesis-1", "thesis-2", "thesis-3", "thesis-4", "realistic"];
 
 impl Scenario {
     /// A built-in scenario by name. The thesis runs had no star-tracker latency, so
     /// these set it to zero (the simulator's default is 0.2 s).
     pub fn built_in(name: &str) -> Option<Scenario> {
+        if name == "realistic" {
+            return Some(Scenario::realistic());
+        }
         let (star, sun, mag) = match name {
             "thesis-1" => (true, false, false),
             "thesis-2" => (true, true, false),
@@ -483,6 +498,50 @@ impl Scenario {
         s.sun_sensors.enabled = sun;
         s.magnetometer.enabled = mag;
         Some(s)
+    }
+
+    /// `realistic`: every sensor with the simulator's own defaults (0.2 s tracker
+    /// latency, 490″ roll, boresight 30° off body z), plus what the thesis scenarios
+    /// leave out, each at a figure a 6U team could expect (README, "Realism"):
+    /// WMM2025 truth and on board with a 30 nT external field (τ 30 min); mounting
+    /// knowledge errors 1σ 0.1° (sun), 0.01° (tracker, after an on-ground alignment),
+    /// 0.5° (magnetometer) and 5 % of the magnetometer's scale/misalignment left by
+    /// its calibration; gyro bias instability 0.0038 °/s (τ 300 s); every torque on
+    /// with a 0.02 A·m² residual dipole per axis; the filter told 2 µT for the
+    /// magnetometer (its mounting error is not white); and each Monte Carlo run at its own
+    /// epoch within a year, RAAN anywhere, any initial attitude and rates up to
+    /// 0.2 °/s per axis.
+    pub fn realistic() -> Scenario {
+        let mut s = Scenario {
+            name: "realistic".into(),
+            ..Scenario::default()
+        };
+        s.field.truth = FieldModel::Wmm;
+        s.field.flight = FieldModel::Wmm;
+        s.field.external_sigma_t = 30e-9;
+        s.field.external_tau_s = 1800.0;
+        s.sun_sensors.mount_error_deg = 0.1;
+        s.star_tracker.mount_error_deg = 0.01;
+        s.magnetometer.mount_error_deg = 0.5;
+        s.magnetometer.calibration_residual = 0.05;
+        // The mounting error alone is 0.26 µT per axis of a 30 µT field, the same in
+        // every reading: told its 125 nT white noise, the filter would trust the
+        // magnetometer over the tracker (measured: 0.23–0.32° RMS, 851 mode changes
+        // over one orbit). Told 2 µT it is a coarse aid, like the sun sensors' 2°.
+        s.magnetometer.filter_sigma_t = Some(2e-6);
+        s.gyro.bias_instability_deg_s = 0.0038;
+        s.gyro.bias_instability_tau_s = 300.0;
+        s.torques.gravity_gradient = true;
+        s.torques.aerodynamic = true;
+        s.torques.solar_pressure = true;
+        s.torques.residual_dipole_am2 = [0.02; 3];
+        s.dispersion = Dispersion {
+            epoch_span_days: 365.0,
+            raan_span_deg: 180.0,
+            random_attitude: true,
+            rate_span_deg_s: 0.2,
+        };
+        s
     }
 
     /// The same scenario with its duration replaced when `duration_s` is given.
