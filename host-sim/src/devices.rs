@@ -91,15 +91,15 @@ pub struct Instruments {
     pub star_valid: bool,
     /// Simulation time for the bus faults, s.
     clock: Rc<std::cell::Cell<f64>>,
-    /// Fault state: the gyro steps applied, each stuck axis's held value, the last
-    /// spike period seen, the attitude a stuck tracker repeats.
-    bias_steps_applied: Vec<bool>,
+    /// Fault state: the one-shot faults (gyro bias steps, IMU resets) already
+    /// triggered, each stuck axis's held value, the last spike period seen, the
+    /// attitude a stuck tracker repeats.
+    triggered: Vec<bool>,
     stuck_mag: Vec<Option<f64>>,
     last_spike: Vec<i64>,
     stuck_q: Option<[f64; 4]>,
     rng_fault: StdRng,
-    /// IMU resets already triggered; the last sample interval's end offset (jitter), s.
-    resets_done: Vec<bool>,
+    /// The last sample interval's end offset (jitter), s.
     jitter_prev_s: f64,
     /// What the device models saw that a correct driver never sends.
     pub protocol: ProtocolLog,
@@ -248,12 +248,11 @@ impl Instruments {
             star_valid: false,
             scenario: sc.clone(),
             clock,
-            bias_steps_applied: vec![false; sc.faults.len()],
+            triggered: vec![false; sc.faults.len()],
             stuck_mag: vec![None; sc.faults.len()],
             last_spike: vec![-1; sc.faults.len()],
             stuck_q: None,
             rng_fault: rng_for(seed, 8),
-            resets_done: vec![false; sc.faults.len()],
             jitter_prev_s: 0.0,
             protocol,
         };
@@ -294,10 +293,10 @@ impl Instruments {
                 ..
             } = f
                 && t >= *start_s
-                && !self.bias_steps_applied[i]
+                && !self.triggered[i]
             {
                 self.gyro_bias += V3::from(*step_deg_s) * deg;
-                self.bias_steps_applied[i] = true;
+                self.triggered[i] = true;
             }
         }
         let a = dcm(&world.att.q);
@@ -484,9 +483,9 @@ impl Instruments {
         for (i, f) in self.sc.faults.iter().enumerate() {
             if let Fault::ImuReset { start_s, .. } = f
                 && t >= *start_s
-                && !self.resets_done[i]
+                && !self.triggered[i]
             {
-                self.resets_done[i] = true;
+                self.triggered[i] = true;
                 out.reset = true;
             }
             if !f.active(t) {

@@ -515,7 +515,7 @@ fn main() -> ExitCode {
             }
             if let Some(shard) = shard {
                 // Shards of a set share the folder: only this shard's own file counts.
-                let file = out.join(format!("shard-{}-of-{}.cbor", shard.index, shard.count));
+                let file = out.join(shard.file_name());
                 if file.exists() && !force {
                     return usage_error(&format!(
                         "{} exists; pass --force to fly the shard again",

@@ -299,6 +299,11 @@ impl std::str::FromStr for Shard {
 }
 
 impl Shard {
+    /// Its partial result's file name in an output folder, `shard-I-of-N.cbor`.
+    pub fn file_name(&self) -> String {
+        format!("shard-{}-of-{}.cbor", self.index, self.count)
+    }
+
     /// The run indices of this shard among `runs`: a contiguous block, the blocks of
     /// all shards covering `0..runs` once.
     pub fn indices(&self, runs: u64) -> std::ops::Range<u64> {
@@ -366,7 +371,7 @@ pub fn run_shard(
 impl Partial {
     /// Its file name in an output folder.
     pub fn file_name(&self) -> String {
-        format!("shard-{}-of-{}.cbor", self.shard.index, self.shard.count)
+        self.shard.file_name()
     }
 
     /// Write it into `dir`; the path written.
