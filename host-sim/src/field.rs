@@ -1,5 +1,5 @@
-//! Geomagnetic field models: a tilted dipole, and the World Magnetic Model (WMM2025,
-//! via the `world_magnetic_model` crate, degree 12).
+//! Geomagnetic field models: a tilted dipole, the World Magnetic Model (WMM2025, via
+//! the `world_magnetic_model` crate, degree 12) and IGRF-14 (degree 13, [`crate::igrf`]).
 
 use world_magnetic_model::GeomagneticField;
 use world_magnetic_model::time::Date;
@@ -19,6 +19,9 @@ pub enum FieldModel {
     Dipole,
     /// World Magnetic Model 2025.
     Wmm,
+    /// IGRF-14 to degree 13 with its secular variation (truth only: the flight
+    /// software carries the dipole or WMM2025).
+    Igrf,
 }
 
 impl FieldModel {
@@ -27,6 +30,7 @@ impl FieldModel {
         match self {
             FieldModel::Dipole => "dipole",
             FieldModel::Wmm => "wmm",
+            FieldModel::Igrf => "igrf",
         }
     }
 }
@@ -166,6 +170,9 @@ pub fn field_eci_with(
             let (y, d) = epoch.year_and_day();
             ned_to_ecef(lat, lon) * wmm_ned(lat, lon, h, y, d)?
         }
+        FieldModel::Igrf => crate::igrf::Igrf::get()
+            .field_ecef(&r_ecef, crate::igrf::decimal_year(epoch.jd()))
+            .map_err(|e| FieldError(e.to_string()))?,
     };
     Ok(m.transpose() * b_ecef)
 }

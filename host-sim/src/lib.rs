@@ -14,6 +14,7 @@ pub mod dynamics;
 pub mod faults;
 pub mod field;
 pub mod ground;
+pub mod igrf;
 pub mod math;
 pub mod metrics;
 pub mod montecarlo;

@@ -128,7 +128,8 @@ pub fn app_config(sc: &Scenario) -> AppConfig {
             sc.field.dipole_tilt_deg,
             sc.field.dipole_pole_lon_deg,
         )),
-        FieldModel::Wmm => FlightField::Wmm,
+        // IGRF-14 is a truth model only; `Scenario::validate` refuses it on board.
+        FieldModel::Wmm | FieldModel::Igrf => FlightField::Wmm,
     };
     AppConfig {
         filter: filter_config(sc),

@@ -68,9 +68,10 @@ impl Default for AttitudeConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FieldConfig {
-    /// The field the spacecraft flies through.
+    /// The field the spacecraft flies through: "dipole", "wmm" or "igrf" (IGRF-14).
     pub truth: FieldModel,
-    /// The on-board model that gives the filter its reference vector.
+    /// The on-board model that gives the filter its reference vector: "dipole" or
+    /// "wmm".
     pub flight: FieldModel,
     /// Dipole equatorial surface field, T.
     pub dipole_b0_t: f64,
@@ -503,7 +504,8 @@ impl Scenario {
     /// `realistic`: every sensor with the simulator's own defaults (0.2 s tracker
     /// latency, 490″ roll, boresight 30° off body z), plus what the thesis scenarios
     /// leave out, each at a figure a 6U team could expect (README, "Realism"):
-    /// WMM2025 truth and on board with a 30 nT external field (τ 30 min); mounting
+    /// IGRF-14 truth (degree 13) and WMM2025 on board, with an external field
+    /// of 60 nT per axis (τ 30 min); mounting
     /// knowledge errors 1σ 0.1° (sun), 0.01° (tracker, after an on-ground alignment),
     /// 0.5° (magnetometer) and 5 % of the magnetometer's scale/misalignment left by
     /// its calibration; gyro bias instability 0.0038 °/s (τ 300 s); every torque on
@@ -516,9 +518,14 @@ impl Scenario {
             name: "realistic".into(),
             ..Scenario::default()
         };
-        s.field.truth = FieldModel::Wmm;
+        s.field.truth = FieldModel::Igrf;
         s.field.flight = FieldModel::Wmm;
-        s.field.external_sigma_t = 30e-9;
+        // IGRF-14 and WMM2025 differ by only 7 nT RMS at 500 km (they fit the same
+        // data); what the on-board model misses is mostly the external field, 60 nT
+        // per axis here (≈ 100 nT in magnitude), below the WMM2025 error budget at the
+        // surface (137/89/141 nT in X/Y/Z, WMM2025 technical report), which also
+        // carries crustal field that 500 km of altitude attenuates.
+        s.field.external_sigma_t = 60e-9;
         s.field.external_tau_s = 1800.0;
         s.sun_sensors.mount_error_deg = 0.1;
         s.star_tracker.mount_error_deg = 0.01;
@@ -857,6 +864,18 @@ impl Scenario {
         if uses_wmm && !(year(&epoch) >= 2025.0 && year(&end) < 2030.0) {
             return Err(format!(
                 "epoch_utc {}: the WMM2025 field model is valid from 2025.0 to 2030.0 (the run must lie inside it)",
+                self.epoch_utc
+            ));
+        }
+        if self.field.flight == FieldModel::Igrf {
+            return Err(
+                "field.flight = \"igrf\": IGRF-14 is a truth model; the flight software carries \"dipole\" or \"wmm\"".into(),
+            );
+        }
+        if self.field.truth == FieldModel::Igrf && !(year(&epoch) >= 1900.0 && year(&end) < 2030.0)
+        {
+            return Err(format!(
+                "epoch_utc {}: IGRF-14 covers 1900.0 to 2030.0 (the run must lie inside it)",
                 self.epoch_utc
             ));
         }
