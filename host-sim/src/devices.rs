@@ -69,6 +69,9 @@ pub struct Instruments {
     /// The on-board field model's error against the field flown (external part
     /// included), accumulated per step: Σ|ΔB|², the count, the largest |ΔB|, T.
     pub field_error: (f64, u64, f64),
+    /// With albedo on: the angle between the light's centroid and the Sun for the
+    /// sensor samples with the Sun in view: Σ angle², count, largest, rad.
+    pub albedo_error: (f64, u64, f64),
     star_sigma: V3,
     q_mount: Q,
     star_period: f64,
@@ -226,6 +229,7 @@ impl Instruments {
             ),
             rng_ext,
             field_error: (0.0, 0, 0.0),
+            albedo_error: (0.0, 0, 0.0),
             star_sigma: V3::new(
                 sc.star_tracker.accuracy_arcsec_3sigma,
                 sc.star_tracker.accuracy_arcsec_3sigma,
@@ -403,6 +407,38 @@ impl Instruments {
                     };
                     sun_s = (sun_s * sun_w + p * albedo).normalize();
                     eclipse = false;
+                }
+            }
+            let rho = self.sc.sun_sensors.albedo;
+            if rho > 0.0 {
+                let cos_fov = self.sc.sun_sensors.fov_deg.to_radians().cos();
+                let true_sun = self.sun_mounts[i] * s_body;
+                let light = crate::albedo::earth_light(
+                    &(self.sun_mounts[i] * nadir_body),
+                    r.norm() / crate::orbit::RE,
+                    &true_sun,
+                    cos_fov,
+                    rho,
+                );
+                let sun_w = if !world.eclipse && true_sun.z >= cos_fov {
+                    true_sun.z
+                } else {
+                    0.0
+                };
+                let v = true_sun * sun_w + light.vector;
+                if sun_w + light.irradiance >= self.sc.sun_sensors.detect_fraction {
+                    let apparent = v.normalize();
+                    if sun_w > 0.0 {
+                        let e = apparent.dot(&true_sun).clamp(-1.0, 1.0).acos();
+                        self.albedo_error.0 += e * e;
+                        self.albedo_error.1 += 1;
+                        self.albedo_error.2 = self.albedo_error.2.max(e);
+                    }
+                    // The combined light: a reading even in eclipse.
+                    sun_s = (sun_s * sun_w + light.vector).normalize();
+                    eclipse = false;
+                } else {
+                    eclipse = true;
                 }
             }
             *self.scenes[i].borrow_mut() = SunScene {

@@ -99,6 +99,11 @@ pub struct Summary {
     /// The on-board field model's error against the field flown, along the run (at
     /// the true position, external perturbation included): RMS and largest, nT.
     pub onboard_field_error_nt: [f64; 2],
+    /// With Earth albedo on: the angle between what the sun sensors see (Sun and Earth
+    /// light together) and the Sun, over their samples with the Sun in view: RMS and
+    /// largest, degrees (0 without albedo).
+    #[serde(default)]
+    pub sun_albedo_error_deg: [f64; 2],
     /// Sun-sensor mountings.
     pub mounting: std::collections::BTreeMap<String, Mounting>,
     /// Simulated time, s.

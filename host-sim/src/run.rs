@@ -355,6 +355,10 @@ pub fn fly(
             let (ss, n, max) = inst.field_error;
             [(ss / n.max(1) as f64).sqrt() * 1e9, max * 1e9]
         },
+        sun_albedo_error_deg: {
+            let (ss, n, max) = inst.albedo_error;
+            [(ss / n.max(1) as f64).sqrt().to_degrees(), max.to_degrees()]
+        },
         mounting,
         duration_s: n_steps as f64 * dt,
         metrics_from_s: sc.metrics_from_s,

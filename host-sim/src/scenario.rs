@@ -221,6 +221,14 @@ pub struct SunConfig {
     /// one turned by a rotation of this 1σ per axis (sensor frame), deg; the flight
     /// configuration keeps the configured mounting. 0: known exactly.
     pub mount_error_deg: f64,
+    /// Earth albedo: the reflectivity ρ of a diffusely reflecting Earth (Lambert; the
+    /// Earth's mean Bond albedo is ≈ 0.30), whose sunlit disc inside the field of view
+    /// pulls each reading toward it (`host_sim::albedo`); 0: no albedo.
+    pub albedo: f64,
+    /// With albedo on: the light a sensor needs to give a reading, as a fraction of
+    /// the full Sun at normal incidence (the SS-411's own threshold is not published;
+    /// SENSORS.md). In eclipse the sunlit Earth alone can exceed it.
+    pub detect_fraction: f64,
 }
 
 impl Default for SunConfig {
@@ -234,6 +242,8 @@ impl Default for SunConfig {
             white_deg: 0.01,
             filter_sigma_deg: 2.0,
             mount_error_deg: 0.0,
+            albedo: 0.0,
+            detect_fraction: 0.05,
         }
     }
 }
@@ -506,6 +516,7 @@ impl Scenario {
     /// leave out, each at a figure a 6U team could expect (README, "Realism"):
     /// IGRF-14 truth (degree 13) and WMM2025 on board, with an external field
     /// of 60 nT per axis (τ 30 min); mounting
+    /// Earth albedo 0.3 on the sun sensors; mounting
     /// knowledge errors 1σ 0.1° (sun), 0.01° (tracker, after an on-ground alignment),
     /// 0.5° (magnetometer) and 5 % of the magnetometer's scale/misalignment left by
     /// its calibration; gyro bias instability 0.0038 °/s (τ 300 s); every torque on
@@ -528,6 +539,7 @@ impl Scenario {
         s.field.external_sigma_t = 60e-9;
         s.field.external_tau_s = 1800.0;
         s.sun_sensors.mount_error_deg = 0.1;
+        s.sun_sensors.albedo = 0.3;
         s.star_tracker.mount_error_deg = 0.01;
         s.magnetometer.mount_error_deg = 0.5;
         s.magnetometer.calibration_residual = 0.05;
@@ -885,6 +897,18 @@ impl Scenario {
             return Err(format!(
                 "orbit: perigee {perigee_km:.0} km below the surface (altitude_km {} with eccentricity {})",
                 self.orbit.altitude_km, self.orbit.eccentricity
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.sun_sensors.albedo) {
+            return Err(format!(
+                "sun_sensors.albedo is a reflectivity in [0, 1], got {}",
+                self.sun_sensors.albedo
+            ));
+        }
+        if !(self.sun_sensors.detect_fraction >= 0.0 && self.sun_sensors.detect_fraction <= 1.0) {
+            return Err(format!(
+                "sun_sensors.detect_fraction is a fraction of the full Sun in [0, 1], got {}",
+                self.sun_sensors.detect_fraction
             ));
         }
         if !(self.sun_sensors.fov_deg > 0.0 && self.sun_sensors.fov_deg <= 90.0) {

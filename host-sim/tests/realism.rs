@@ -166,3 +166,39 @@ fn the_onboard_field_error_is_reported_along_the_orbit() {
     // The filter still flies: 100 nT is 0.2° of a 30 µT field.
     assert!(s.rms_deg.iter().all(|x| *x < 2.0), "{:?}", s.rms_deg);
 }
+
+/// Earth albedo on the sun sensors (the model itself is checked against a Lambert
+/// sphere's closed form in `host_sim::albedo`): off, the sensors see the Sun alone;
+/// with ρ = 0.3 at 500 km the Earth, up to ρ(R/r)² ≈ 0.26 of the Sun's light, pulls the
+/// readings by degrees, and the sun-and-magnetometer filter of thesis-3 loses accuracy.
+#[test]
+fn earth_albedo_pulls_the_sun_sensors() {
+    let fly = |sc: &Scenario| {
+        run(
+            sc,
+            RunOptions {
+                seed: 4,
+                log: false,
+                series_every: 0,
+            },
+        )
+        .expect("run")
+        .summary
+    };
+    let sc = Scenario::built_in("thesis-3").expect("built-in");
+    let off = fly(&sc);
+    assert_eq!(off.sun_albedo_error_deg, [0.0, 0.0]);
+    let mut on = sc.clone();
+    on.sun_sensors.albedo = 0.3;
+    let s = fly(&on);
+    let [rms, max] = s.sun_albedo_error_deg;
+    assert!((0.5..5.0).contains(&rms), "RMS {rms}°");
+    assert!(max > rms && max < 30.0, "max {max}°");
+    let norm = |r: [f64; 3]| r.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!(
+        norm(s.rms_deg) > norm(off.rms_deg),
+        "{:?} vs {:?}",
+        s.rms_deg,
+        off.rms_deg
+    );
+}
