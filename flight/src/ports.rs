@@ -145,7 +145,7 @@ where
 /// How the ADIS16405 is set up once its checks pass.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AdisSetup {
-    /// Bartlett-window taps exponent (SENS_AVG bits 10:8, 2ᴺ taps).
+    /// Bartlett-window taps exponent (SENS_AVG bits 2:0, 2ᴺ taps per stage).
     pub filter_taps_log2: u8,
     /// Gyro range.
     pub range: GyroRange,

@@ -104,9 +104,21 @@ pub struct Instruments {
     rng_fault: StdRng,
     /// The last sample interval's end offset (jitter), s.
     jitter_prev_s: f64,
+    /// Internal-sampling gyro model: the true rate at the last step's end (rad/s),
+    /// the time of the next internal sample (s), and the latest internal samples,
+    /// newest first.
+    internal_w_prev: V3,
+    internal_next_s: f64,
+    internal: VecDeque<V3>,
     /// What the device models saw that a correct driver never sends.
     pub protocol: ProtocolLog,
 }
+
+/// The ADIS16405's internal sample rate at SMPL_PRD's power-on value 0x0001:
+/// 1/(0.61035 ms × 2), SPS (datasheet; SENSORS.md).
+pub const ADIS_INTERNAL_SPS: f64 = 819.2;
+/// Most taps per Bartlett stage (B = 7).
+const ADIS_MAX_TAPS: usize = 128;
 
 /// The devices built for a run.
 #[derive(Debug)]
@@ -213,6 +225,9 @@ impl Instruments {
             mount_errors,
             rrw,
             gyro_sd: (arw * arw / dt + rrw * rrw * dt / 12.0).sqrt(),
+            internal_w_prev: world.att.w,
+            internal_next_s: world.t,
+            internal: VecDeque::with_capacity(2 * ADIS_MAX_TAPS),
             bias_gm: GaussMarkov::new(
                 &mut rng_gm,
                 sc.gyro.bias_instability_deg_s * deg,
@@ -318,10 +333,18 @@ impl Instruments {
             } else {
                 V3::zeros()
             };
-            gyro = self.gyro_sf * world.w_mean * stretch
-                + (self.gyro_bias + b_next) * 0.5
-                + gm
-                + randn3(&mut self.rng_gyro) * self.gyro_sd;
+            let bias = (self.gyro_bias + b_next) * 0.5 + gm;
+            gyro = if self.sc.gyro.internal_sampling {
+                let (taps, sps) = {
+                    let f = self.feed.borrow();
+                    (f.taps_log2, f.internal_sps)
+                };
+                self.internal_samples(world, bias, taps, sps)
+            } else {
+                self.gyro_sf * world.w_mean * stretch
+                    + bias
+                    + randn3(&mut self.rng_gyro) * self.gyro_sd
+            };
             self.gyro_bias = b_next;
         }
         self.last_gyro = gyro;
@@ -510,6 +533,42 @@ impl Instruments {
             }
             self.next_image += self.star_period;
         }
+    }
+
+    /// The ADIS16405's internal samples over the step just ended (at `sps`, the rate
+    /// SMPL_PRD sets; the true rate interpolated linearly across the step,
+    /// scale/misalignment and `bias` applied, white noise of the ARW density as if each
+    /// sample averaged its own interval), and the Bartlett filter's output now:
+    /// two cascaded N = 2^`taps_log2`-sample averages, i.e. triangular weights
+    /// (N − |k − (N−1)|)/N² on the 2N − 1 newest samples.
+    fn internal_samples(&mut self, world: &World, bias: V3, taps_log2: u8, sps: f64) -> V3 {
+        let dt = self.sc.step_s;
+        let t0 = world.t - dt;
+        let sps = if sps.is_finite() && sps > 0.0 {
+            sps
+        } else {
+            ADIS_INTERNAL_SPS
+        };
+        let sd = self.sc.gyro.arw_deg_sqrt_s.to_radians() * sps.sqrt();
+        while self.internal_next_s <= world.t + 1e-12 {
+            let f = ((self.internal_next_s - t0) / dt).clamp(0.0, 1.0);
+            let w = self.internal_w_prev * (1.0 - f) + world.att.w * f;
+            let x = self.gyro_sf * w + bias + randn3(&mut self.rng_gyro) * sd;
+            self.internal.push_front(x);
+            self.internal.truncate(2 * ADIS_MAX_TAPS);
+            self.internal_next_s += 1.0 / sps;
+        }
+        self.internal_w_prev = world.att.w;
+        let n = 1usize << taps_log2.min(7);
+        let mut out = V3::zeros();
+        let mut total = 0.0;
+        for (k, x) in self.internal.iter().take(2 * n - 1).enumerate() {
+            let wgt = (n as f64 - (k as f64 - (n as f64 - 1.0)).abs()) / (n * n) as f64;
+            out += x * wgt;
+            total += wgt;
+        }
+        // Until the filter has filled (the first few milliseconds), the weights seen.
+        if total > 0.0 { out / total } else { out }
     }
 
     /// The IMU faults at `t`: a reset starting now, the device silent, a missed

@@ -160,7 +160,8 @@ fn gyro_range(deg_s: f64) -> GyroRange {
     }
 }
 
-/// The ADIS16405 set-up: 16-tap filter, the scenario's range, and the ground's
+/// The ADIS16405 set-up: a 32-tap Bartlett filter (B = 5), the scenario's range, and
+/// the ground's
 /// magnetometer calibration of this unit — the drawn scale/misalignment `mag_sf` and
 /// bias `mag_bias`, known to all but `magnetometer.calibration_residual` of them.
 pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
@@ -168,7 +169,12 @@ pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
     let sf_known = M3::identity() + (mag_sf - M3::identity()) * keep;
     let b = mag_bias * keep;
     AdisSetup {
-        filter_taps_log2: 4,
+        // At 819.2 SPS two 32-tap stages span 63 samples (77 ms), so consecutive 20 Hz
+        // reads share every internal sample and the rate integrated over ticks keeps
+        // the sensor's own angle random walk (×1.006); with B = 4 the 38 ms window
+        // leaves a quarter of the samples unread and the walk is ×1.31 (worked out
+        // in the README, measured with `gyro.internal_sampling`).
+        filter_taps_log2: 5,
         range: gyro_range(sc.gyro.range_deg_s),
         gyro_cal: Calibration::default(),
         mag_cal: Calibration {

@@ -124,6 +124,12 @@ pub struct GyroConfig {
     pub bias_instability_deg_s: f64,
     /// Its correlation time, s.
     pub bias_instability_tau_s: f64,
+    /// Model the ADIS16405's own sampling: the sensing element sampled at 819.2 SPS
+    /// (SMPL_PRD's power-on rate), each internal sample carrying white noise of density
+    /// `arw_deg_sqrt_s`, through the Bartlett filter SENS_AVG sets (two cascaded
+    /// 2^B-tap averages), the register read being the latest filter output. Off: each
+    /// read is the exact mean rate over the tick plus the discrete noise of that mean.
+    pub internal_sampling: bool,
 }
 
 impl Default for GyroConfig {
@@ -137,6 +143,7 @@ impl Default for GyroConfig {
             range_deg_s: 75.0,
             bias_instability_deg_s: 0.0,
             bias_instability_tau_s: 300.0,
+            internal_sampling: false,
         }
     }
 }
@@ -519,7 +526,8 @@ impl Scenario {
     /// Earth albedo 0.3 on the sun sensors; mounting
     /// knowledge errors 1σ 0.1° (sun), 0.01° (tracker, after an on-ground alignment),
     /// 0.5° (magnetometer) and 5 % of the magnetometer's scale/misalignment left by
-    /// its calibration; gyro bias instability 0.0038 °/s (τ 300 s); every torque on
+    /// its calibration; gyro bias instability 0.0038 °/s (τ 300 s) and the ADIS16405's
+    /// internal 819.2 SPS sampling and Bartlett filter; every torque on
     /// with a 0.02 A·m² residual dipole per axis; the filter told 2 µT for the
     /// magnetometer (its mounting error is not white); and each Monte Carlo run at its own
     /// epoch within a year, RAAN anywhere, any initial attitude and rates up to
@@ -550,6 +558,7 @@ impl Scenario {
         s.magnetometer.filter_sigma_t = Some(2e-6);
         s.gyro.bias_instability_deg_s = 0.0038;
         s.gyro.bias_instability_tau_s = 300.0;
+        s.gyro.internal_sampling = true;
         s.torques.gravity_gradient = true;
         s.torques.aerodynamic = true;
         s.torques.solar_pressure = true;

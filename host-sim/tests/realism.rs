@@ -202,3 +202,77 @@ fn earth_albedo_pulls_the_sun_sensors() {
         off.rms_deg
     );
 }
+
+/// The ADIS16405's internal sampling against its closed form: white rate noise of
+/// density N sampled at 819.2 SPS (σ = N √fs per sample) through the Bartlett filter
+/// the flight software configures (SENS_AVG B = 5: two 32-tap averages, triangular
+/// weights with Σw² = (2n² + 1)/(3n³), n = 32) reads σ = N √(fs Σw²) = 0.116 °/s at
+/// N = 0.028 °/√s, not the 0.125 °/s of an exact 50 ms mean (N/√Δt), the model
+/// without it; the angle over 1 s (20 reads) still walks by N, the filter's 77 ms
+/// window covering every internal sample.
+#[test]
+fn the_gyro_reads_its_bartlett_filter_not_the_tick_mean() {
+    let mut sc = Scenario::built_in("thesis-1")
+        .expect("built-in")
+        .with_duration(Some(3000.0));
+    sc.gyro.initial_bias_deg_s = 0.0;
+    sc.gyro.rrw_deg_s_sqrt_s = 0.0;
+    sc.gyro.scale_factor = 0.0;
+    sc.gyro.misalignment = 0.0;
+    sc.attitude.rate_rad_s = Some([0.0; 3]);
+    // Per axis: σ of one read, °/s, and σ of the angle over 1 s, °.
+    let sigma = |sc: &Scenario| -> [(f64, f64); 3] {
+        let r = run(
+            sc,
+            RunOptions {
+                seed: 6,
+                log: true,
+                series_every: 0,
+            },
+        )
+        .expect("run");
+        let logs = r.logs.expect("logs");
+        let g: Vec<_> = logs.meas.iter().filter(|m| m.sensor == "gyro").collect();
+        let sd = |x: &[f64]| {
+            let n = x.len() as f64;
+            let mean = x.iter().sum::<f64>() / n;
+            (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt()
+        };
+        core::array::from_fn(|k| {
+            let reads: Vec<f64> = g.iter().map(|m| m.m[k].to_degrees()).collect();
+            let angles: Vec<f64> = reads
+                .chunks_exact(20)
+                .map(|c| c.iter().sum::<f64>() * 0.05)
+                .collect();
+            (sd(&reads), sd(&angles))
+        })
+    };
+    let arw = 0.028;
+    let mean_model = sigma(&sc);
+    sc.gyro.internal_sampling = true;
+    let internal = sigma(&sc);
+    let taps = 32.0f64;
+    let sum_w2 = (2.0 * taps * taps + 1.0) / (3.0 * taps.powi(3));
+    let want_internal = arw * (819.2 * sum_w2).sqrt();
+    let want_mean = arw / 0.05f64.sqrt();
+    for k in 0..3 {
+        // 60 000 reads per axis: the sample σ within ±1 % (1σ 0.3 %; the 0.0125 °/s
+        // quantisation adds 0.02 %). 3000 one-second angles: ±6 % (1σ 1.3 %).
+        let (r_mean, a_mean) = mean_model[k];
+        let (r_int, a_int) = internal[k];
+        assert!(
+            (r_mean / want_mean - 1.0).abs() < 0.01,
+            "mean model axis {k}: {r_mean} vs {want_mean}"
+        );
+        assert!(
+            (r_int / want_internal - 1.0).abs() < 0.01,
+            "internal axis {k}: {r_int} vs {want_internal}"
+        );
+        for a in [a_mean, a_int] {
+            assert!(
+                (a / arw - 1.0).abs() < 0.06,
+                "axis {k}: 1 s angle σ {a} vs {arw}"
+            );
+        }
+    }
+}

@@ -48,6 +48,13 @@ pub struct AdisFeed {
     /// The sensing element's range, °/s, when below the configured one: rates beyond
     /// it are clipped and flagged over-range.
     pub saturate_deg_s: Option<f64>,
+    /// The Bartlett filter's size B as configured now (SENS_AVG bits 2:0, 2^B taps per
+    /// stage), kept up to date by the device for the simulator's internal-sampling
+    /// gyro model.
+    pub taps_log2: u8,
+    /// The internal sample rate SMPL_PRD sets now, SPS: 1/(base·(Ns + 1)), base
+    /// 0.61035 ms or 18.921 ms (bit 7).
+    pub internal_sps: f64,
 }
 
 /// What the device model answers an operation it has no use for.
@@ -108,6 +115,16 @@ impl AdisDevice {
         for a in [0x2C, 0x2E, 0x30] {
             self.regs[a / 2] = 0x0800;
         }
+        self.publish_filter();
+    }
+
+    /// Tell the simulator the filter size and sample rate now configured.
+    fn publish_filter(&mut self) {
+        let p = self.regs[SMPL_PRD / 2];
+        let base = if p & 0x80 != 0 { 18.921e-3 } else { 0.61035e-3 };
+        let mut f = self.feed.borrow_mut();
+        f.taps_log2 = (self.regs[SENS_AVG / 2] & 7) as u8;
+        f.internal_sps = 1.0 / (base * f64::from((p & 0x7F) + 1));
     }
 
     /// Gyro LSB in °/s from SENS_AVG bits 10:8.
@@ -180,6 +197,9 @@ impl AdisDevice {
         };
         if addr == GLOB_CMD && byte & 0x80 != 0 {
             self.reset();
+        }
+        if reg == SENS_AVG / 2 || reg == SMPL_PRD / 2 {
+            self.publish_filter();
         }
         // The internal self-test finishes at once and passes.
         if reg == MSC_CTRL / 2 {
