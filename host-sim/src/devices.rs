@@ -102,6 +102,8 @@ pub struct Instruments {
     last_spike: Vec<i64>,
     stuck_q: Option<[f64; 4]>,
     rng_fault: StdRng,
+    /// The sensors' clock jitter (realism options).
+    rng_clock: StdRng,
     /// The last sample interval's end offset (jitter), s.
     jitter_prev_s: f64,
     /// Internal-sampling gyro model: the true rate at the last step's end (rad/s),
@@ -272,6 +274,7 @@ impl Instruments {
             last_spike: vec![-1; sc.faults.len()],
             stuck_q: None,
             rng_fault: rng_for(seed, 8),
+            rng_clock: rng_for(seed, 15),
             jitter_prev_s: 0.0,
             protocol,
         };
@@ -513,6 +516,14 @@ impl Instruments {
                     _ => {}
                 }
             }
+            epoch += self.sc.star_tracker.clock_offset_s;
+            if self.sc.star_tracker.clock_jitter_s > 0.0 {
+                let j: f64 = rand_distr::Distribution::sample(
+                    &rand_distr::StandardNormal,
+                    &mut self.rng_clock,
+                );
+                epoch += j * self.sc.star_tracker.clock_jitter_s;
+            }
             if stuck {
                 noisy = Q::from(*self.stuck_q.get_or_insert(noisy.into()));
             } else {
@@ -575,6 +586,11 @@ impl Instruments {
     /// sample, the interval's jitter, the gyro's clip level, the MISO bit-error rate.
     fn imu_faults(&mut self, t: f64) -> ImuFaults {
         let mut out = ImuFaults::default();
+        if self.sc.gyro.sample_jitter_s > 0.0 {
+            let j: f64 =
+                rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut self.rng_clock);
+            out.jitter_s = j.clamp(-3.0, 3.0) * self.sc.gyro.sample_jitter_s;
+        }
         for (i, f) in self.sc.faults.iter().enumerate() {
             if let Fault::ImuReset { start_s, .. } = f
                 && t >= *start_s

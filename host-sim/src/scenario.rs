@@ -124,6 +124,10 @@ pub struct GyroConfig {
     pub bias_instability_deg_s: f64,
     /// Its correlation time, s.
     pub bias_instability_tau_s: f64,
+    /// Jitter of each sample instant against the on-board tick, 1σ, s (a sample
+    /// interval stretched by the difference of two): the read is the mean rate over an
+    /// interval that is not the tick the filter integrates.
+    pub sample_jitter_s: f64,
     /// Model the ADIS16405's own sampling: the sensing element sampled at 819.2 SPS
     /// (SMPL_PRD's power-on rate), each internal sample carrying white noise of density
     /// `arw_deg_sqrt_s`, through the Bartlett filter SENS_AVG sets (two cascaded
@@ -144,6 +148,7 @@ impl Default for GyroConfig {
             bias_instability_deg_s: 0.0,
             bias_instability_tau_s: 300.0,
             internal_sampling: false,
+            sample_jitter_s: 0.0,
         }
     }
 }
@@ -274,6 +279,11 @@ pub struct StarConfig {
     pub mount_euler_321_deg: [f64; 3],
     /// Time from image to delivery, s.
     pub latency_s: f64,
+    /// The tracker's clock against the on-board clock: its time tags read this much
+    /// late (a constant offset the flight software does not know), s.
+    pub clock_offset_s: f64,
+    /// White jitter of each time tag, 1σ, s.
+    pub clock_jitter_s: f64,
     /// Wire order of the quaternion: scalar first.
     pub scalar_first: bool,
     /// Intervals `[start, end]` (s) in which the tracker returns no solution.
@@ -293,6 +303,8 @@ impl Default for StarConfig {
             roll_arcsec_3sigma: 490.0,
             mount_euler_321_deg: [0.0, 0.0, 30.0],
             latency_s: 0.2,
+            clock_offset_s: 0.0,
+            clock_jitter_s: 0.0,
             scalar_first: true,
             outages: Vec::new(),
             mount_error_deg: 0.0,
@@ -525,6 +537,7 @@ impl Scenario {
     /// of 60 nT per axis (τ 30 min); mounting
     /// Earth albedo 0.3 on the sun sensors; mounting
     /// knowledge errors 1σ 0.1° (sun), 0.01° (tracker, after an on-ground alignment),
+    /// tracker time tags 10 ms off the board clock with 5 ms jitter,
     /// 0.5° (magnetometer) and 5 % of the magnetometer's scale/misalignment left by
     /// its calibration; gyro bias instability 0.0038 °/s (τ 300 s) and the ADIS16405's
     /// internal 819.2 SPS sampling and Bartlett filter; every torque on
@@ -549,6 +562,10 @@ impl Scenario {
         s.sun_sensors.mount_error_deg = 0.1;
         s.sun_sensors.albedo = 0.3;
         s.star_tracker.mount_error_deg = 0.01;
+        // A tracker time-tagging with its own clock, set over its UART (no PPS line):
+        // 10 ms off the board clock, 5 ms of jitter.
+        s.star_tracker.clock_offset_s = 0.01;
+        s.star_tracker.clock_jitter_s = 0.005;
         s.magnetometer.mount_error_deg = 0.5;
         s.magnetometer.calibration_residual = 0.05;
         // The mounting error alone is 0.26 µT per axis of a 30 µT field, the same in
@@ -824,6 +841,23 @@ impl Scenario {
             return Err("filter.gate_probability must be in (0, 1]".into());
         }
         nonneg(self.star_tracker.latency_s, "star_tracker.latency_s")?;
+        nonneg(
+            self.star_tracker.clock_jitter_s,
+            "star_tracker.clock_jitter_s",
+        )?;
+        nonneg(self.gyro.sample_jitter_s, "gyro.sample_jitter_s")?;
+        if !(self.star_tracker.clock_offset_s.abs() <= 1.0) {
+            return Err(format!(
+                "star_tracker.clock_offset_s: |offset| ≤ 1 s expected (a larger one is a clock not set), got {}",
+                self.star_tracker.clock_offset_s
+            ));
+        }
+        if self.gyro.sample_jitter_s * 3.0 >= self.step_s {
+            return Err(format!(
+                "gyro.sample_jitter_s {} s: three of it must stay within the {} s step",
+                self.gyro.sample_jitter_s, self.step_s
+            ));
+        }
         if self.star_tracker.latency_s > self.filter.max_latency_s {
             return Err("star_tracker.latency_s exceeds filter.max_latency_s".into());
         }

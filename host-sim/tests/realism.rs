@@ -276,3 +276,100 @@ fn the_gyro_reads_its_bartlett_filter_not_the_tick_mean() {
         }
     }
 }
+
+/// A star tracker whose time tags read δ late: the filter places each attitude δ too
+/// late on a spacecraft turning at ω, so the estimate trails the truth by ω δ about the
+/// rate axis (closed form), the other axes untouched; jitter on the tags spreads the
+/// error about the same axis only.
+#[test]
+fn a_tracker_clock_offset_is_a_lag_of_rate_times_offset() {
+    let w = 0.5f64.to_radians();
+    let mut sc = Scenario::built_in("thesis-1")
+        .expect("built-in")
+        .with_duration(Some(1500.0));
+    sc.attitude.rate_rad_s = Some([0.0, 0.0, w]);
+    // Delivered 0.2 s after the image (the default tracker), so a tag that reads
+    // early is still in the past (the filter refuses tags from the future).
+    sc.star_tracker.latency_s = 0.2;
+    let fly = |sc: &Scenario| {
+        run(
+            sc,
+            RunOptions {
+                seed: 8,
+                log: false,
+                series_every: 20,
+            },
+        )
+        .expect("run")
+    };
+    let base = mean_error_deg(&fly(&sc).series, 300.0);
+    for delta in [0.1f64, -0.1] {
+        let mut late = sc.clone();
+        late.star_tracker.clock_offset_s = delta;
+        let m = mean_error_deg(&fly(&late).series, 300.0);
+        let want = (w * delta).to_degrees(); // 0.05°
+        assert!(
+            ((m[2] - base[2]).abs() / want.abs() - 1.0).abs() < 0.1,
+            "δ {delta}: mean z error {} (without {}) vs {want}",
+            m[2],
+            base[2]
+        );
+        assert!((m[0] - base[0]).abs() < 0.005 && (m[1] - base[1]).abs() < 0.005);
+    }
+    let mut jit = sc.clone();
+    jit.star_tracker.clock_jitter_s = 0.1;
+    let (r0, r1) = (fly(&sc).summary.rms_deg, fly(&jit).summary.rms_deg);
+    assert!(r1[2] > 1.5 * r0[2], "z RMS {} vs {}", r1[2], r0[2]);
+    assert!((r1[0] / r0[0] - 1.0).abs() < 0.2 && (r1[1] / r0[1] - 1.0).abs() < 0.2);
+}
+
+/// Gyro sample instants jittering by σⱼ against the tick: a read is the mean rate over
+/// an interval Δt + jₖ − jₖ₋₁, so on an axis turning at ω it carries extra noise
+/// ω √2 σⱼ / Δt beside the sensor's N/√Δt (closed form; the other axes see none).
+#[test]
+fn gyro_sample_jitter_adds_rate_times_interval_noise() {
+    let w = 5f64.to_radians();
+    let mut sc = Scenario::built_in("thesis-1")
+        .expect("built-in")
+        .with_duration(Some(1500.0));
+    sc.gyro.initial_bias_deg_s = 0.0;
+    sc.gyro.rrw_deg_s_sqrt_s = 0.0;
+    sc.gyro.scale_factor = 0.0;
+    sc.gyro.misalignment = 0.0;
+    sc.attitude.rate_rad_s = Some([0.0, 0.0, w]);
+    sc.gyro.sample_jitter_s = 1e-3;
+    let r = run(
+        &sc,
+        RunOptions {
+            seed: 9,
+            log: true,
+            series_every: 0,
+        },
+    )
+    .expect("run");
+    let logs = r.logs.expect("logs");
+    let g: Vec<_> = logs.meas.iter().filter(|m| m.sensor == "gyro").collect();
+    let n = g.len() as f64;
+    let sd: [f64; 3] = core::array::from_fn(|k| {
+        let mean = g.iter().map(|m| m.m[k]).sum::<f64>() / n;
+        (g.iter().map(|m| (m.m[k] - mean).powi(2)).sum::<f64>() / n)
+            .sqrt()
+            .to_degrees()
+    });
+    let white = 0.028 / 0.05f64.sqrt();
+    let extra = 5.0 * 2f64.sqrt() * 1e-3 / 0.05;
+    let want_z = (white * white + extra * extra).sqrt();
+    // 30 000 reads: ±2 % (1σ 0.4 %; the ±3σ clip of the jitter trims 0.2 % of it).
+    assert!(
+        (sd[2] / want_z - 1.0).abs() < 0.02,
+        "z {} vs {want_z}",
+        sd[2]
+    );
+    for k in 0..2 {
+        assert!(
+            (sd[k] / white - 1.0).abs() < 0.02,
+            "axis {k}: {} vs {white}",
+            sd[k]
+        );
+    }
+}
