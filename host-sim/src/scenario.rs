@@ -846,7 +846,8 @@ impl Scenario {
             "star_tracker.clock_jitter_s",
         )?;
         nonneg(self.gyro.sample_jitter_s, "gyro.sample_jitter_s")?;
-        if !(self.star_tracker.clock_offset_s.abs() <= 1.0) {
+        if self.star_tracker.clock_offset_s.abs() > 1.0 || self.star_tracker.clock_offset_s.is_nan()
+        {
             return Err(format!(
                 "star_tracker.clock_offset_s: |offset| ≤ 1 s expected (a larger one is a clock not set), got {}",
                 self.star_tracker.clock_offset_s
