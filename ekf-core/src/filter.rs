@@ -436,9 +436,15 @@ impl<const H: usize> Mekf<H> {
     /// - vector sensor `i`: `b_I = A(q̂)ᵀ Mᵢᵀ b` and `ν = 2 (b_I − r c)/(1 + c)`,
     ///   `c = r·b_I` (the tangent-plane residual of length `2 tan(angle/2)`), projected
     ///   on `t₁ = r × e_k` and `t₂ = r × t₁` (`e_k` the axis least aligned with `r`; both
-    ///   of length `L = √(1 − r_k²)`), `H_α` rows `tⱼ × r`, `R = (σ² + (½ tr P_αα)²) L² I`:
-    ///   the second term bounds the linearisation error `½|δα|²`, so a poorly known
-    ///   attitude does not collapse P around a wrong answer.
+    ///   of length `L = √(1 − r_k²)`), `H_α` rows `tⱼ × r`,
+    ///   `R = (σ² + ¼ tr P_αα (tr P_αα − rᵀ P_αα r)) L² I`: the second term is the
+    ///   variance scale of the second-order error `½ δα × (δα × r)`, whose tangent
+    ///   part has length `½ |δα| |δα × r|`, so a poorly known attitude does not
+    ///   collapse P around a wrong answer. Uncertainty about `r` itself moves no
+    ///   reading and adds nothing (with `(½ tr P_αα)²`, a magnetometer-only eclipse,
+    ///   degrees uncertain about the field, made thesis-3 pessimistic: 100 runs,
+    ///   fraction of times with the NEES in band 0.842 → 0.855, and 0.898 → 0.910 with
+    ///   white, correctly weighted sun sensors).
     ///
     /// Late measurements (older than a quarter step, up to
     /// [`FilterConfig::max_latency_s`]) are fused at their epoch with their exact
@@ -802,7 +808,8 @@ impl<const H: usize> Mekf<H> {
         }
         let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
         let tr = st.p.a[(0, 0)] + st.p.a[(1, 1)] + st.p.a[(2, 2)];
-        let lin = 0.25 * tr * tr;
+        let along = r.dot(&(st.p.a * r));
+        let lin = 0.25 * tr * (tr - along).max(0.0);
         let r_var = (sigma * sigma + lin) * l2;
         let gate = self.gate2;
         let out = fuse(st, &self.cfg, win.as_ref(), dx, |p| {

@@ -173,7 +173,7 @@ fn structured_update_matches_the_joseph_form() {
     println!("star update vs f64 Joseph: max relative difference {d:.2e}");
     assert!(d < 2e-3, "star update differs from Joseph by {d}");
     assert!(got.cholesky().is_some(), "P not positive definite");
-    // Magnetometer (body-aligned): H = [[A r ×] 0], R = σ² + (½ tr P_αα)².
+    // Magnetometer (body-aligned): H = [[A r ×] 0], R = σ² + ¼ tr P_αα (tr P_αα − rᵀ P_αα r).
     let mut f = uncertain_filter();
     let p0 = p64(&f);
     let e = f.estimate().unwrap();
@@ -181,7 +181,8 @@ fn structured_update_matches_the_joseph_form() {
     let a = common::dcm(&q64(e.q_eci_to_body));
     let cfg_sigma = f.config().vector_sensors[2].unwrap().sigma_rad as f64;
     let tr = p0[(0, 0)] + p0[(1, 1)] + p0[(2, 2)];
-    let r_var = cfg_sigma * cfg_sigma + 0.25 * tr * tr;
+    let along = r.dot(&(p0.fixed_view::<3, 3>(0, 0) * r));
+    let r_var = cfg_sigma * cfg_sigma + 0.25 * tr * (tr - along).max(0.0);
     let rep = f
         .update(&[Measurement::Vector(VectorMeasurement {
             slot: 2,

@@ -21,7 +21,7 @@ pub const N_ETA: usize = 16;
 pub const N_AZ: usize = 32;
 
 /// What a sensor collects from the Earth.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EarthLight {
     /// Σ L dΩ cos θ û: the cosine-weighted irradiance vector, sensor frame, in units of
     /// the solar irradiance.

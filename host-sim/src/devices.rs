@@ -72,6 +72,8 @@ pub struct Instruments {
     /// With albedo on: the angle between the light's centroid and the Sun for the
     /// sensor samples with the Sun in view: Σ angle², count, largest, rad.
     pub albedo_error: (f64, u64, f64),
+    /// Per sun sensor: when the Earth light is next worked out, and its last value.
+    albedo_cache: [(f64, crate::albedo::EarthLight); 2],
     star_sigma: V3,
     q_mount: Q,
     star_period: f64,
@@ -247,6 +249,7 @@ impl Instruments {
             rng_ext,
             field_error: (0.0, 0, 0.0),
             albedo_error: (0.0, 0, 0.0),
+            albedo_cache: [(f64::NEG_INFINITY, crate::albedo::EarthLight::default()); 2],
             star_sigma: V3::new(
                 sc.star_tracker.accuracy_arcsec_3sigma,
                 sc.star_tracker.accuracy_arcsec_3sigma,
@@ -439,13 +442,22 @@ impl Instruments {
             if rho > 0.0 {
                 let cos_fov = self.sc.sun_sensors.fov_deg.to_radians().cos();
                 let true_sun = self.sun_mounts[i] * s_body;
-                let light = crate::albedo::earth_light(
-                    &(self.sun_mounts[i] * nadir_body),
-                    r.norm() / crate::orbit::RE,
-                    &true_sun,
-                    cos_fov,
-                    rho,
-                );
+                // The Earth's light changes with the orbit and attitude, slowly: it is
+                // worked out again once per sensor sample period (0.2 s at 5 Hz, when
+                // the orbit moves 0.013°), the Sun's own direction every step.
+                if t + 1e-9 >= self.albedo_cache[i].0 {
+                    self.albedo_cache[i] = (
+                        t + 1.0 / self.sc.sun_sensors.rate_hz.max(1e-3),
+                        crate::albedo::earth_light(
+                            &(self.sun_mounts[i] * nadir_body),
+                            r.norm() / crate::orbit::RE,
+                            &true_sun,
+                            cos_fov,
+                            rho,
+                        ),
+                    );
+                }
+                let light = self.albedo_cache[i].1;
                 let sun_w = if !world.eclipse && true_sun.z >= cos_fov {
                     true_sun.z
                 } else {

@@ -120,7 +120,7 @@ impl RefMekf {
                 RefMeas::Vector(b, r_eci, mount, sigma) => {
                     // Predicted ĥ = M A(q̂) r, H = [M [A(q̂) r ×] 0], residual in the
                     // tangent plane at ĥ with length 2 tan(angle/2), and R widened by the
-                    // linearisation term (½ tr P_αα)².
+                    // linearisation term ¼ tr P_αα (tr P_αα − r̂ᵀ P_αα r̂).
                     let b = b.normalize();
                     let ar = a * r_eci.normalize();
                     let hh = mount * ar;
@@ -128,9 +128,10 @@ impl RefMekf {
                     h.fixed_view_mut::<3, 3>(0, 0)
                         .copy_from(&(mount * skew(&ar)));
                     let tr = self.p[(0, 0)] + self.p[(1, 1)] + self.p[(2, 2)];
+                    let along = ar.dot(&(self.p.fixed_view::<3, 3>(0, 0) * ar));
                     (
                         (b - hh * c) * (2.0 / (1.0 + c)),
-                        sigma * sigma + 0.25 * tr * tr,
+                        sigma * sigma + 0.25 * tr * (tr - along).max(0.0),
                         self.gate2,
                     )
                 }
