@@ -8,6 +8,7 @@
 //! ground ([`ground`]) and scored against the truth. See [`run::run`].
 
 pub mod albedo;
+pub mod allan;
 pub mod astro;
 pub mod campaign;
 pub mod devices;
