@@ -80,6 +80,8 @@ pub struct NoiseTerms {
     pub bias_instability: Option<f64>,
     /// Cluster time of that minimum, s.
     pub bias_instability_tau_s: Option<f64>,
+    /// The flat term of the least-squares fit, as a B (what the fitted curve draws).
+    pub fit_flat: f64,
     /// Rate random walk K (slope +½, read at τ = 3 s).
     pub rrw: f64,
 }
@@ -88,11 +90,11 @@ pub struct NoiseTerms {
 pub const B_FACTOR: f64 = 2.0 * std::f64::consts::LN_2 / std::f64::consts::PI;
 
 impl NoiseTerms {
-    /// The fitted slopes' Allan deviation at τ (Q, N, K and the flat level B).
+    /// The fitted curve's Allan deviation at τ (Q, N, K and the fit's flat term).
     pub fn adev(&self, tau: f64) -> f64 {
         (3.0 * self.quantization.powi(2) / (tau * tau)
             + self.arw.powi(2) / tau
-            + B_FACTOR * self.bias_instability.unwrap_or(0.0).powi(2)
+            + B_FACTOR * self.fit_flat.powi(2)
             + self.rrw.powi(2) * tau / 3.0)
             .sqrt()
     }
@@ -155,6 +157,7 @@ pub fn fit(points: &[AdevPoint]) -> NoiseTerms {
         arw: c[1].sqrt(),
         bias_instability: inner.map(|(_, p)| p.adev / B_FACTOR.sqrt()),
         bias_instability_tau_s: inner.map(|(_, p)| p.tau_s),
+        fit_flat: c[2].sqrt(),
         rrw: c[3].sqrt(),
     }
 }

@@ -11,6 +11,7 @@ pub mod albedo;
 pub mod allan;
 pub mod astro;
 pub mod campaign;
+pub mod characterize;
 pub mod devices;
 pub mod dynamics;
 pub mod faults;

@@ -222,6 +222,33 @@ enum Command {
         #[arg(long)]
         duration: Option<f64>,
     },
+    /// Characterise a gyro or magnetometer from a log (CSV `t, x, y, z`; `#` lines and
+    /// a header line skipped): for a gyro the overlapping Allan deviation per axis
+    /// (IEEE Std 952) with the angle random walk N, bias instability B and rate random
+    /// walk K read off it; for a magnetometer mean, σ and a histogram. Writes
+    /// characterization.json, config.toml (a fragment `run --config` takes) and, for
+    /// a gyro, adev.csv and adev.png.
+    Characterize {
+        /// The log.
+        #[arg(long)]
+        input: PathBuf,
+        /// What it holds.
+        #[arg(long, value_parser = ["gyro", "mag"], default_value = "gyro")]
+        kind: String,
+        /// Unit of the three axes: rad/s or deg/s for a gyro; T, uT, nT, gauss or
+        /// mgauss for a magnetometer [default: rad/s, T].
+        #[arg(long)]
+        units: Option<String>,
+        /// Sample rate, Hz [default: from the time column's median step].
+        #[arg(long)]
+        rate_hz: Option<f64>,
+        /// Output folder.
+        #[arg(long, default_value = "out-characterize")]
+        out: PathBuf,
+        /// Write into a non-empty output folder.
+        #[arg(long)]
+        force: bool,
+    },
     /// List the built-in scenarios.
     Scenarios,
     /// Print a built-in scenario as TOML: every parameter with its value, a starting
@@ -435,9 +462,99 @@ fn pil_command(
     ExitCode::SUCCESS
 }
 
+fn characterize(
+    input: &std::path::Path,
+    kind: &str,
+    units: Option<&str>,
+    rate_hz: Option<f64>,
+    out: &std::path::Path,
+    force: bool,
+) -> ExitCode {
+    use host_sim::characterize as ch;
+    let k = if kind == "mag" {
+        ch::Kind::Mag
+    } else {
+        ch::Kind::Gyro
+    };
+    let unit = units.unwrap_or(if k == ch::Kind::Mag { "T" } else { "rad/s" });
+    let scale = match ch::unit_scale(k, unit) {
+        Ok(s) => s,
+        Err(e) => return usage_error(&e),
+    };
+    if let Some(r) = rate_hz
+        && !(r > 0.0 && r.is_finite())
+    {
+        return usage_error(&format!("--rate-hz must be a positive rate, got {r}"));
+    }
+    if let Err(e) = check_out(out, force) {
+        return usage_error(&e);
+    }
+    let started = std::time::Instant::now();
+    let log = match ch::read_log(input, scale) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("host-sim: characterize: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let write = |name: &str, text: &str| -> Result<(), String> {
+        std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+        let p = out.join(name);
+        std::fs::write(&p, text).map_err(|e| format!("{}: {e}", p.display()))
+    };
+    let result = match k {
+        ch::Kind::Gyro => {
+            let tau0 = rate_hz.map_or_else(|| ch::median_step(&log.t), |r| 1.0 / r);
+            let r = ch::gyro(&log, tau0);
+            print!("{}", r.table());
+            let json = serde_json::to_string_pretty(&r).unwrap_or_default();
+            write("characterization.json", &json)
+                .and_then(|_| write("adev.csv", &r.csv()))
+                .and_then(|_| write("config.toml", &r.toml()))
+                .and_then(|_| {
+                    ch::plot(&out.join("adev.png"), &r).map_err(|e| format!("adev.png: {e}"))
+                })
+        }
+        ch::Kind::Mag => {
+            let st = ch::mag(&log);
+            println!("{} samples\naxis  mean µT      σ nT", log.t.len());
+            for (i, a) in st.iter().enumerate() {
+                println!(
+                    "{}     {:+10.4}  {:8.2}",
+                    ["x", "y", "z"][i],
+                    a.mean * 1e6,
+                    a.std * 1e9
+                );
+            }
+            let json = serde_json::to_string_pretty(&st).unwrap_or_default();
+            write("characterization.json", &json)
+                .and_then(|_| write("config.toml", &ch::mag_toml(&st)))
+        }
+    };
+    if let Err(e) = result {
+        eprintln!("host-sim: characterize: {e}");
+        return ExitCode::FAILURE;
+    }
+    println!(
+        "{:.2} s for {} samples; wrote {}",
+        started.elapsed().as_secs_f64(),
+        log.t.len(),
+        out.display()
+    );
+    ExitCode::SUCCESS
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Characterize {
+            input,
+            kind,
+            units,
+            rate_hz,
+            out,
+            force,
+        } => characterize(&input, &kind, units.as_deref(), rate_hz, &out, force),
         Command::Scenarios => {
             for name in BUILT_IN {
                 let s = Scenario::built_in(name).expect("built-in");

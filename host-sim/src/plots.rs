@@ -286,3 +286,77 @@ pub fn plot_mc(dir: &Path, mc: &crate::montecarlo::MonteCarlo) -> Res {
         Some(mc.nees_band),
     )
 }
+
+/// A named set of `(x, y, relative 1σ of y)` points.
+pub type ErrorPoints = (String, Vec<(f64, f64, f64)>);
+
+/// A log–log panel: point sets with relative ±1σ error bars, and fitted curves.
+pub fn loglog(
+    path: &Path,
+    title: &str,
+    xdesc: &str,
+    ydesc: &str,
+    points: &[ErrorPoints],
+    curves: &[(String, Vec<(f64, f64)>)],
+) -> Res {
+    register();
+    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y, r) in points.iter().flat_map(|s| s.1.iter()) {
+        if *x > 0.0 && *y > 0.0 {
+            x0 = x0.min(*x);
+            x1 = x1.max(*x);
+            y0 = y0.min(y * (1.0 - r).max(0.1));
+            y1 = y1.max(y * (1.0 + r));
+        }
+    }
+    if x0 > x1 {
+        (x0, x1, y0, y1) = (1.0, 10.0, 1.0, 10.0);
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(90)
+        .build_cartesian_2d(
+            (x0 / 1.5..x1 * 1.5).log_scale(),
+            (y0 / 1.5..y1 * 1.5).log_scale(),
+        )?;
+    chart
+        .configure_mesh()
+        .x_desc(xdesc)
+        .y_desc(ydesc)
+        .y_label_formatter(&|v| format!("{v:.1e}"))
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    for (k, (name, pts)) in points.iter().enumerate() {
+        let c = Palette99::pick(k).mix(0.9);
+        chart.draw_series(pts.iter().map(|p| {
+            PathElement::new(
+                [(p.0, p.1 * (1.0 - p.2).max(0.1)), (p.0, p.1 * (1.0 + p.2))],
+                c.stroke_width(1),
+            )
+        }))?;
+        chart
+            .draw_series(pts.iter().map(|p| Circle::new((p.0, p.1), 3, c.filled())))?
+            .label(name.as_str())
+            .legend(move |(x, y)| Circle::new((x, y), 4, c.filled()));
+    }
+    for (k, (name, pts)) in curves.iter().enumerate() {
+        let c = Palette99::pick(k).mix(0.6);
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 15, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -104,3 +104,74 @@ fn the_template_has_every_key_and_flies_as_it_is() {
     assert_eq!(sc.duration_s, Some(5677.0));
     assert!(sc.attitude.inertia_kg_m2.is_some());
 }
+
+/// `characterize` on a synthetic gyro log of known white noise (N = 0.028 °/√s,
+/// 0.5 °/s bias): the table and files appear, N is read back within 2 % (200 000
+/// samples: 1σ ≈ 0.2 %), the TOML fragment is a scenario `run --config` takes (checked
+/// with `validate`), and a broken line is refused with its line and field.
+#[test]
+fn characterize_reads_a_gyro_log_and_writes_a_config_fragment() {
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let dir = std::env::temp_dir().join(format!("host-sim-char-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let log = dir.join("gyro.csv");
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let (f, arw) = (100.0f64, 0.028f64);
+    let mut text = String::from("# bench log, deg/s\nt,x,y,z\n");
+    for i in 0..200_000 {
+        let mut row = format!("{:.2}", i as f64 / f);
+        for _ in 0..3 {
+            let n: f64 = rand_distr::StandardNormal.sample(&mut rng);
+            row += &format!(",{:.6}", 0.5 + n * arw * f.sqrt());
+        }
+        text += &row;
+        text += "\n";
+    }
+    std::fs::write(&log, &text).expect("log written");
+    let out = dir.join("out");
+    let (ok, said) = host_sim(&[
+        "characterize",
+        "--input",
+        log.to_str().expect("path"),
+        "--units",
+        "deg/s",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(ok, "{said}");
+    assert!(said.contains("200000 samples"), "{said}");
+    for f in [
+        "characterization.json",
+        "adev.csv",
+        "adev.png",
+        "config.toml",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let toml = std::fs::read_to_string(out.join("config.toml")).expect("fragment");
+    let sc = host_sim::scenario::Scenario::from_toml(&toml).expect("a scenario");
+    assert!(
+        (sc.gyro.arw_deg_sqrt_s / arw - 1.0).abs() < 0.02,
+        "N {}",
+        sc.gyro.arw_deg_sqrt_s
+    );
+    let (ok, said) = host_sim(&[
+        "validate",
+        "--config",
+        out.join("config.toml").to_str().expect("path"),
+    ]);
+    assert!(ok, "{said}");
+    // A broken line names the file, the line and the field.
+    std::fs::write(&log, "t,x,y,z\n0.00,1,2,3\n0.01,1,oops,3\n").expect("log written");
+    let (ok, said) = host_sim(&[
+        "characterize",
+        "--input",
+        log.to_str().expect("path"),
+        "--out",
+        dir.join("out2").to_str().expect("path"),
+    ]);
+    assert!(!ok && said.contains("gyro.csv:3: field `y`"), "{said}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
