@@ -7,6 +7,7 @@
 //! filter and telemetry) flies on those devices, and its telemetry is decoded on the
 //! ground ([`ground`]) and scored against the truth. See [`run::run`].
 
+pub mod aem;
 pub mod albedo;
 pub mod allan;
 pub mod astro;

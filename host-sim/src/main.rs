@@ -249,6 +249,20 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Export a run folder as a standard file: `--aem` writes a CCSDS Attitude
+    /// Ephemeris Message (504.0-B, KVN) of estimate.csv, and of truth.csv as a second
+    /// segment when it is there (EME2000 → body, quaternion scalar last).
+    Export {
+        /// Write a CCSDS AEM.
+        #[arg(long, required = true)]
+        aem: bool,
+        /// The run folder (estimate.csv, truth.csv).
+        #[arg(long = "run")]
+        run_dir: PathBuf,
+        /// The file to write [default: RUN/attitude.aem].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// List the built-in scenarios.
     Scenarios,
     /// Print a built-in scenario as TOML: every parameter with its value, a starting
@@ -555,6 +569,33 @@ fn main() -> ExitCode {
             out,
             force,
         } => characterize(&input, &kind, units.as_deref(), rate_hz, &out, force),
+        Command::Export {
+            aem: _,
+            run_dir,
+            out,
+        } => {
+            let out = out.unwrap_or_else(|| run_dir.join("attitude.aem"));
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_secs_f64());
+            let creation = host_sim::astro::Epoch::parse("1970-01-01T00:00:00Z")
+                .map(|e| e.plus(now).to_iso())
+                .unwrap_or_default();
+            match host_sim::aem::export(&run_dir, &out, &creation) {
+                Ok(n) => {
+                    println!(
+                        "wrote {} ({n} segment{})",
+                        out.display(),
+                        if n > 1 { "s" } else { "" }
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("host-sim: export: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Scenarios => {
             for name in BUILT_IN {
                 let s = Scenario::built_in(name).expect("built-in");

@@ -1,0 +1,70 @@
+//! Ground tools on a run's files: the CCSDS AEM export read back against the estimate.
+
+use std::process::Command;
+
+fn host_sim(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_host-sim"))
+        .args(args)
+        .output()
+        .expect("host-sim runs");
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    (out.status.success(), text)
+}
+
+/// `export --aem` of a run: the message parses (CCSDS 504.0-B KVN, our reader), says
+/// its frames and convention, and its two segments are estimate.csv and truth.csv row
+/// for row — the same instants to the millisecond and quaternions to the 1e-9 both
+/// print; a broken file is refused with its line.
+#[test]
+fn the_aem_export_reads_back_as_the_estimate() {
+    let dir = std::env::temp_dir().join(format!("host-sim-aem-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().expect("path");
+    let (ok, said) = host_sim(&[
+        "run",
+        "--scenario",
+        "thesis-4",
+        "--duration",
+        "30",
+        "--out",
+        d,
+    ]);
+    assert!(ok, "{said}");
+    let aem = dir.join("run.aem");
+    let (ok, said) = host_sim(&[
+        "export",
+        "--aem",
+        "--run",
+        d,
+        "--out",
+        aem.to_str().expect("path"),
+    ]);
+    assert!(ok && said.contains("2 segments"), "{said}");
+    let text = std::fs::read_to_string(&aem).expect("written");
+    let parsed = host_sim::aem::parse(&text).expect("parses");
+    assert_eq!(parsed.header[0], ("CCSDS_AEM_VERS".into(), "1.0".into()));
+    for (name, (meta, rows)) in ["estimate.csv", "truth.csv"].iter().zip(&parsed.segments) {
+        let get = |k: &str| meta.iter().find(|(a, _)| a == k).map(|(_, v)| v.as_str());
+        assert_eq!(get("REF_FRAME_A"), Some("EME2000"));
+        assert_eq!(get("REF_FRAME_B"), Some("SC_BODY_1"));
+        assert_eq!(get("ATTITUDE_DIR"), Some("A2B"));
+        assert_eq!(get("QUATERNION_TYPE"), Some("LAST"));
+        let (epoch, want) = host_sim::aem::read_run_csv(&dir.join(name)).expect("csv");
+        assert_eq!(rows.len(), want.len(), "{name}");
+        for ((e, q), (t, qw)) in rows.iter().zip(&want) {
+            let dt = (e.jd() - epoch.plus(*t).jd()) * 86_400.0;
+            assert!(dt.abs() < 1e-3, "{name} t {t}: {dt} s off");
+            for k in 0..4 {
+                assert!((q[k] - qw[k]).abs() < 1e-9, "{name} t {t}: {q:?} vs {qw:?}");
+            }
+        }
+    }
+    // Truncated: ends inside the data block.
+    let cut: String = text.lines().take(40).collect::<Vec<_>>().join("\n");
+    assert!(host_sim::aem::parse(&cut).is_err());
+    let bad = text.replacen("DATA_START\n", "DATA_START\nnot a row\n", 1);
+    let e = host_sim::aem::parse(&bad).expect_err("refused");
+    assert!(e.contains("fields"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
