@@ -18,6 +18,9 @@ pub type Rows = Vec<(f64, [f64; 4])>;
 /// A segment's keywords.
 pub type Keywords = Vec<(String, String)>;
 
+/// Parsed data lines: epoch and quaternion.
+pub type DataRows = Vec<(Epoch, [f64; 4])>;
+
 /// One attitude segment: a name and `(t since epoch s, q)` rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segment {
@@ -140,7 +143,7 @@ pub struct Parsed {
     /// Header keywords.
     pub header: Keywords,
     /// Per segment: metadata keywords and rows.
-    pub segments: Vec<(Keywords, Vec<(Epoch, [f64; 4])>)>,
+    pub segments: Vec<(Keywords, DataRows)>,
 }
 
 /// Parse an AEM in KVN form (quaternion segments), refusing what is malformed.
