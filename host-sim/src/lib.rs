@@ -17,6 +17,7 @@ pub mod devices;
 pub mod dynamics;
 pub mod faults;
 pub mod field;
+pub mod folder;
 pub mod ground;
 pub mod igrf;
 pub mod math;

@@ -105,6 +105,12 @@ fn split(samples: &[Sample], f: impl Fn(&Sample) -> [f64; 3], scale: f64) -> [Ve
 pub fn plot_run(dir: &Path, name: &str, logs: &Logs) -> Res {
     // Every 20th step (1 Hz) keeps the images light.
     let s: Vec<Sample> = logs.samples.iter().step_by(20).copied().collect();
+    plot_errors(dir, name, &s)?;
+    plot_residuals(dir, name, &logs.residuals)
+}
+
+/// `attitude_error.png`, `bias_error.png` and `covariance.png` from samples.
+pub fn plot_errors(dir: &Path, name: &str, s: &[Sample]) -> Res {
     let t: Vec<f64> = s.iter().map(|x| x.t).collect();
     let deg = 180.0 / std::f64::consts::PI;
     three_panel(
@@ -112,16 +118,16 @@ pub fn plot_run(dir: &Path, name: &str, logs: &Logs) -> Res {
         &format!("{name}: attitude error per body axis and the filter's ±3σ"),
         "deg",
         &t,
-        &[split(&s, |x| x.err, deg)],
-        Some(&split(&s, |x| x.sigma, 3.0 * deg)),
+        &[split(s, |x| x.err, deg)],
+        Some(&split(s, |x| x.sigma, 3.0 * deg)),
     )?;
     three_panel(
         &dir.join("bias_error.png"),
         &format!("{name}: gyro bias error and ±3σ"),
         "deg/s",
         &t,
-        &[split(&s, |x| x.bias_err, deg)],
-        Some(&split(&s, |x| x.bias_sigma, 3.0 * deg)),
+        &[split(s, |x| x.bias_err, deg)],
+        Some(&split(s, |x| x.bias_sigma, 3.0 * deg)),
     )?;
     simple(
         &dir.join("covariance.png"),
@@ -136,20 +142,23 @@ pub fn plot_run(dir: &Path, name: &str, logs: &Logs) -> Res {
                 .collect(),
         )],
         None,
-    )?;
+    )
+}
+
+/// `residuals.png`: each measurement's angle from its prediction, `(t, sensor, deg)`.
+pub fn plot_residuals(dir: &Path, name: &str, residuals: &[(f64, &'static str, f64)]) -> Res {
     let mut by_sensor: Vec<(&str, Vec<(f64, f64)>)> = Vec::new();
-    for name in ["star", "sun1", "sun2", "mag"] {
+    for sensor in ["star", "sun1", "sun2", "mag"] {
         // The 20 Hz magnetometer is thinned to 1 Hz to keep the points apart.
-        let every = if name == "mag" { 20 } else { 1 };
-        let pts: Vec<(f64, f64)> = logs
-            .residuals
+        let every = if sensor == "mag" { 20 } else { 1 };
+        let pts: Vec<(f64, f64)> = residuals
             .iter()
-            .filter(|r| r.1 == name)
+            .filter(|r| r.1 == sensor)
             .step_by(every)
             .map(|r| (r.0, r.2))
             .collect();
         if !pts.is_empty() {
-            by_sensor.push((name, pts));
+            by_sensor.push((sensor, pts));
         }
     }
     simple(

@@ -68,3 +68,63 @@ fn the_aem_export_reads_back_as_the_estimate() {
     assert!(e.contains("fields"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `plot DIR` from the files alone: the three figures appear, and the samples it draws
+/// are the run's own — the attitude error from truth.csv against estimate.csv equals
+/// what the run scored at the same instants (to the CSVs' 9 printed digits).
+#[test]
+fn plot_redraws_a_run_from_its_files() {
+    let dir = std::env::temp_dir().join(format!("host-sim-plot-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().expect("path");
+    let (ok, said) = host_sim(&[
+        "run",
+        "--scenario",
+        "thesis-3",
+        "--duration",
+        "600",
+        "--seed",
+        "3",
+        "--out",
+        d,
+    ]);
+    assert!(ok, "{said}");
+    let (ok, said) = host_sim(&["plot", d]);
+    assert!(ok, "{said}");
+    for f in ["attitude_error.png", "bias_error.png", "covariance.png"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let from_files = host_sim::folder::samples(&dir).expect("samples");
+    let sc = host_sim::scenario::Scenario::built_in("thesis-3")
+        .expect("built-in")
+        .with_duration(Some(600.0));
+    let r = host_sim::run::run(
+        &sc,
+        host_sim::run::RunOptions {
+            seed: 3,
+            log: true,
+            series_every: 0,
+        },
+    )
+    .expect("run");
+    let flown = r.logs.expect("logs").samples;
+    assert!(from_files.len() > 500, "{}", from_files.len());
+    let mut matched = 0;
+    for s in &from_files {
+        if let Some(f) = flown.iter().find(|f| (f.t - s.t).abs() < 1e-6) {
+            for k in 0..3 {
+                assert!(
+                    (s.err[k] - f.err[k]).abs() < 1e-7,
+                    "t {}: {:?} vs {:?}",
+                    s.t,
+                    s.err,
+                    f.err
+                );
+                assert!((s.sigma[k] / f.sigma[k] - 1.0).abs() < 1e-5);
+            }
+            matched += 1;
+        }
+    }
+    assert_eq!(matched, from_files.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}
