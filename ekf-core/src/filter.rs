@@ -807,10 +807,14 @@ impl<const H: usize> Mekf<H> {
             }
         }
         let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
+        // R = σ² L² + ¼ tr P_αα (tr P_αα − rᵀ P_αα r) L²; the kernel has the last
+        // factor as h₁ᵀ P_αα h₁ + h₂ᵀ P_αα h₂ (the rows are orthogonal, of length L,
+        // and perpendicular to r).
         let tr = st.p.a[(0, 0)] + st.p.a[(1, 1)] + st.p.a[(2, 2)];
-        let along = r.dot(&(st.p.a * r));
-        let lin = 0.25 * tr * (tr - along).max(0.0);
-        let r_var = (sigma * sigma + lin) * l2;
+        let r_var = TangentNoise {
+            white: sigma * sigma * l2,
+            lin: 0.25 * tr,
+        };
         let gate = self.gate2;
         let out = fuse(st, &self.cfg, win.as_ref(), dx, |p| {
             vector_kernel(p, &h, hb.as_ref(), r_var, &innov, gate)
@@ -952,16 +956,26 @@ fn star_kernel(
 
 /// The vector-sensor update: two rows `H_j = [h_j, hb_j]`, `R = r_var I₂`; a rank-2
 /// symmetric downdate `P ← P − K S Kᵀ = P − K Uᵀ`.
+/// A vector sensor's measurement variance per tangent axis: `white + lin (h₁ᵀ P_αα h₁ +
+/// h₂ᵀ P_αα h₂)`.
+#[derive(Clone, Copy)]
+struct TangentNoise {
+    white: f32,
+    lin: f32,
+}
+
 fn vector_kernel(
     p: &mut Cov,
     h: &[Vec3; 2],
     hb: Option<&[Vec3; 2]>,
-    r_var: f32,
+    noise: TangentNoise,
     innov: &[f32; 2],
     gate: f32,
 ) -> Result<KernelOut, FilterError> {
     // U = P Hᵀ, split into its attitude and bias rows.
     let mut ua = [p.a * h[0], p.a * h[1]];
+    let moved = (h[0].dot(&ua[0]) + h[1].dot(&ua[1])).max(0.0);
+    let r_var = noise.white + noise.lin * moved;
     let mut ub = [p.b.tr_mul(&h[0]), p.b.tr_mul(&h[1])];
     if let Some(hb) = hb {
         for j in 0..2 {
