@@ -2,9 +2,9 @@
 //! table, `characterization.json`, `adev.csv`, `adev.png` (gyro) and `config.toml`, a
 //! fragment `run --config` reads.
 //!
-//! Log format: CSV, one sample per line, `t, x, y, z` — time in seconds and the three
+//! Log formats: CSV, one sample per line, `t, x, y, z` — time in seconds and the three
 //! sensor axes — with `#` lines and one header line (any line whose first field is
-//! not a number) ignored. Units are given on the command line (`--units`); the
+//! not a number) ignored; or an ADIS16405 burst capture ([`read_adis_capture`]). Units are given on the command line (`--units`); the
 //! sample interval is `1/--rate-hz` or, without it, the median step of the time column.
 
 use std::path::Path;
@@ -111,6 +111,92 @@ pub fn read_log(path: &Path, scale: f64) -> Result<Log, String> {
         return Err(format!("{}: fewer than two samples", path.display()));
     }
     Ok(log)
+}
+
+/// Read an ADIS16405 burst capture: one burst per line, `t, hex` — the time in
+/// seconds and the 24 bytes the part returned after the burst command (12 big-endian
+/// words: SUPPLY_OUT, X/Y/ZGYRO_OUT, X/Y/ZACCL_OUT, X/Y/ZMAGN_OUT, TEMP_OUT, AUX_ADC)
+/// as 48 hex digits — decoded by the flight driver's `decode_burst` at the gyro
+/// `range` (°/s: 75, 150 or 300, as SENS_AVG was set). The gyro (rad/s) or the
+/// magnetometer (T) words are kept. A burst without ND on every word is stale and
+/// counted, not used; a line that is not a time and 48 hex digits is an error.
+pub fn read_adis_capture(
+    path: &Path,
+    range_deg_s: f64,
+    kind: Kind,
+) -> Result<(Log, usize), String> {
+    use sensor_drivers::adis16405::{GyroRange, decode_burst};
+    let range = match range_deg_s {
+        r if r == 75.0 => GyroRange::Dps75,
+        r if r == 150.0 => GyroRange::Dps150,
+        r if r == 300.0 => GyroRange::Dps300,
+        r => return Err(format!("--gyro-range must be 75, 150 or 300 °/s, got {r}")),
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut log = Log {
+        t: Vec::new(),
+        axes: [Vec::new(), Vec::new(), Vec::new()],
+    };
+    let mut stale = 0;
+    let mut header_seen = false;
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let here = format!("{}:{}", path.display(), i + 1);
+        if !header_seen && log.t.is_empty() && stale == 0 && f[0].parse::<f64>().is_err() {
+            header_seen = true;
+            continue;
+        }
+        if f.len() != 2 {
+            return Err(format!(
+                "{here}: {} fields, 2 expected (t, burst hex)",
+                f.len()
+            ));
+        }
+        let t: f64 = f[0]
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| format!("{here}: field `t`: `{}` is not a number", f[0]))?;
+        let hex = f[1].as_bytes();
+        if hex.len() != 48 {
+            return Err(format!(
+                "{here}: field `burst`: {} hex digits, 48 expected",
+                hex.len()
+            ));
+        }
+        let mut words = [0u16; 12];
+        for (k, w) in words.iter_mut().enumerate() {
+            let digits = std::str::from_utf8(&hex[4 * k..4 * k + 4]).unwrap_or("");
+            *w = u16::from_str_radix(digits, 16)
+                .map_err(|_| format!("{here}: field `burst`: `{digits}` is not hex"))?;
+        }
+        let s = decode_burst(&words, range);
+        if !s.new_data {
+            stale += 1;
+            continue;
+        }
+        if let Some(last) = log.t.last()
+            && t <= *last
+        {
+            return Err(format!("{here}: field `t`: {t} s does not follow {last} s"));
+        }
+        log.t.push(t);
+        let v = match kind {
+            Kind::Gyro => s.gyro_rad_s,
+            Kind::Mag => s.mag_t,
+        };
+        for k in 0..3 {
+            log.axes[k].push(f64::from(v[k]));
+        }
+    }
+    if log.t.len() < 2 {
+        return Err(format!("{}: fewer than two fresh bursts", path.display()));
+    }
+    Ok((log, stale))
 }
 
 /// The median time step, s.

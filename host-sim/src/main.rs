@@ -242,6 +242,10 @@ enum Command {
         /// Sample rate, Hz [default: from the time column's median step].
         #[arg(long)]
         rate_hz: Option<f64>,
+        /// The input is an ADIS16405 burst capture (`t, 48 hex digits` per line,
+        /// decoded by the flight driver) taken at this gyro range, °/s (75, 150, 300).
+        #[arg(long)]
+        adis_capture: Option<f64>,
         /// Output folder.
         #[arg(long, default_value = "out-characterize")]
         out: PathBuf,
@@ -489,6 +493,7 @@ fn characterize(
     kind: &str,
     units: Option<&str>,
     rate_hz: Option<f64>,
+    adis_capture: Option<f64>,
     out: &std::path::Path,
     force: bool,
 ) -> ExitCode {
@@ -512,7 +517,21 @@ fn characterize(
         return usage_error(&e);
     }
     let started = std::time::Instant::now();
-    let log = match ch::read_log(input, scale) {
+    if adis_capture.is_some() && units.is_some() {
+        return usage_error(
+            "--units does not apply to an ADIS16405 capture (its words have their own)",
+        );
+    }
+    let read = match adis_capture {
+        Some(range) => ch::read_adis_capture(input, range, k).map(|(log, stale)| {
+            if stale > 0 {
+                println!("{stale} stale burst(s) (no ND) skipped");
+            }
+            log
+        }),
+        None => ch::read_log(input, scale),
+    };
+    let log = match read {
         Ok(l) => l,
         Err(e) => {
             eprintln!("host-sim: characterize: {e}");
@@ -574,9 +593,18 @@ fn main() -> ExitCode {
             kind,
             units,
             rate_hz,
+            adis_capture,
             out,
             force,
-        } => characterize(&input, &kind, units.as_deref(), rate_hz, &out, force),
+        } => characterize(
+            &input,
+            &kind,
+            units.as_deref(),
+            rate_hz,
+            adis_capture,
+            &out,
+            force,
+        ),
         Command::Export {
             aem: _,
             run_dir,

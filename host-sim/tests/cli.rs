@@ -175,3 +175,75 @@ fn characterize_reads_a_gyro_log_and_writes_a_config_fragment() {
     assert!(!ok && said.contains("gyro.csv:3: field `y`"), "{said}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `characterize --adis-capture 75` on a burst capture: words built here from a white
+/// rate of known density (±75 °/s range, 0.0125 °/s per LSB, ND set), one stale burst
+/// among them; the flight driver decodes them, the stale one is skipped and counted,
+/// and N comes back within 3 % (100 000 bursts, 1σ ≈ 0.3 %; quantisation 0.0036 °/s
+/// against 0.28 °/s per sample). A short burst is refused with its line.
+#[test]
+fn characterize_reads_an_adis16405_burst_capture() {
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let dir = std::env::temp_dir().join(format!("host-sim-adis-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let log = dir.join("bursts.csv");
+    let mut rng = rand::rngs::StdRng::seed_from_u64(12);
+    let (f, arw, lsb) = (100.0f64, 0.028f64, 0.0125f64);
+    let nd = 0x8000u16;
+    let mut text = String::from("# ADIS16405 bursts\nt,burst\n");
+    for i in 0..100_000 {
+        let mut w = [0u16; 12];
+        w[0] = 2068; // 5.0 V
+        for k in 0..3 {
+            let n: f64 = rand_distr::StandardNormal.sample(&mut rng);
+            let code = ((n * arw * f.sqrt()) / lsb).round() as i32;
+            w[1 + k] = (code as u16) & 0x3FFF;
+        }
+        let fresh = i != 500;
+        let hex: String = w
+            .iter()
+            .map(|x| format!("{:04X}", x | if fresh { nd } else { 0 }))
+            .collect();
+        text += &format!("{:.2},{hex}\n", i as f64 / f);
+    }
+    std::fs::write(&log, &text).expect("log written");
+    let out = dir.join("out");
+    let (ok, said) = host_sim(&[
+        "characterize",
+        "--input",
+        log.to_str().expect("path"),
+        "--adis-capture",
+        "75",
+        "--out",
+        out.to_str().expect("path"),
+    ]);
+    assert!(ok, "{said}");
+    assert!(
+        said.contains("1 stale burst(s)") && said.contains("99999 samples"),
+        "{said}"
+    );
+    let toml = std::fs::read_to_string(out.join("config.toml")).expect("fragment");
+    let sc = host_sim::scenario::Scenario::from_toml(&toml).expect("a scenario");
+    assert!(
+        (sc.gyro.arw_deg_sqrt_s / arw - 1.0).abs() < 0.03,
+        "N {}",
+        sc.gyro.arw_deg_sqrt_s
+    );
+    std::fs::write(&log, "t,burst\n0.00,8814\n").expect("log written");
+    let (ok, said) = host_sim(&[
+        "characterize",
+        "--input",
+        log.to_str().expect("path"),
+        "--adis-capture",
+        "75",
+        "--out",
+        dir.join("out2").to_str().expect("path"),
+    ]);
+    assert!(
+        !ok && said.contains("bursts.csv:2: field `burst`"),
+        "{said}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
