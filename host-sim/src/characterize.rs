@@ -126,12 +126,17 @@ pub fn read_adis_capture(
     kind: Kind,
 ) -> Result<(Log, usize), String> {
     use sensor_drivers::adis16405::{GyroRange, decode_burst};
-    let range = match range_deg_s {
-        r if r == 75.0 => GyroRange::Dps75,
-        r if r == 150.0 => GyroRange::Dps150,
-        r if r == 300.0 => GyroRange::Dps300,
-        r => return Err(format!("--gyro-range must be 75, 150 or 300 °/s, got {r}")),
-    };
+    let range = [
+        (75.0, GyroRange::Dps75),
+        (150.0, GyroRange::Dps150),
+        (300.0, GyroRange::Dps300),
+    ]
+    .into_iter()
+    .find(|(r, _)| *r == range_deg_s)
+    .map(|(_, g)| g)
+    .ok_or_else(|| {
+        format!("--adis-capture: the gyro range is 75, 150 or 300 °/s, not {range_deg_s}")
+    })?;
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut log = Log {
         t: Vec::new(),
