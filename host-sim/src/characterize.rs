@@ -47,6 +47,33 @@ pub fn unit_scale(kind: Kind, unit: &str) -> Result<f64, String> {
     }
 }
 
+/// The data lines of a log: `(line number, trimmed comma-separated fields)`, blank
+/// and `#` lines skipped, and the first remaining line too when its first field is
+/// not a number (a header).
+fn data_lines(text: &str) -> impl Iterator<Item = (usize, Vec<&str>)> {
+    let mut first = true;
+    text.lines().enumerate().filter_map(move |(i, line)| {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            return None;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let header = first && f[0].parse::<f64>().is_err();
+        first = false;
+        (!header).then_some((i + 1, f))
+    })
+}
+
+/// `t` must follow the log's last time tag.
+fn check_rising(log: &Log, t: f64, here: &str) -> Result<(), String> {
+    match log.t.last() {
+        Some(last) if t <= *last => {
+            Err(format!("{here}: field `t`: {t} s does not follow {last} s"))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// Read a log, every sample times `scale`. A malformed line is an error naming the
 /// file, the line and the field.
 pub fn read_log(path: &Path, scale: f64) -> Result<Log, String> {
@@ -55,23 +82,13 @@ pub fn read_log(path: &Path, scale: f64) -> Result<Log, String> {
         t: Vec::new(),
         axes: [Vec::new(), Vec::new(), Vec::new()],
     };
-    let mut header_seen = false;
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if !header_seen && log.t.is_empty() && f[0].parse::<f64>().is_err() {
-            header_seen = true;
-            continue;
-        }
+    for (n, f) in data_lines(&text) {
         let at = |k: usize, name: &str| -> Result<f64, String> {
             let s = f.get(k).ok_or_else(|| {
                 format!(
                     "{}:{}: no `{name}` field ({} fields, 4 expected)",
                     path.display(),
-                    i + 1,
+                    n,
                     f.len()
                 )
             })?;
@@ -79,28 +96,20 @@ pub fn read_log(path: &Path, scale: f64) -> Result<Log, String> {
                 format!(
                     "{}:{}: field `{name}`: `{s}` is not a number",
                     path.display(),
-                    i + 1
+                    n
                 )
             })?;
             if !v.is_finite() {
                 return Err(format!(
                     "{}:{}: field `{name}` is not finite",
                     path.display(),
-                    i + 1
+                    n
                 ));
             }
             Ok(v)
         };
         let t = at(0, "t")?;
-        if let Some(last) = log.t.last()
-            && t <= *last
-        {
-            return Err(format!(
-                "{}:{}: field `t`: {t} s does not follow {last} s",
-                path.display(),
-                i + 1
-            ));
-        }
+        check_rising(&log, t, &format!("{}:{n}", path.display()))?;
         log.t.push(t);
         for (k, name) in ["x", "y", "z"].iter().enumerate() {
             let v = at(k + 1, name)?;
@@ -143,18 +152,8 @@ pub fn read_adis_capture(
         axes: [Vec::new(), Vec::new(), Vec::new()],
     };
     let mut stale = 0;
-    let mut header_seen = false;
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let here = format!("{}:{}", path.display(), i + 1);
-        if !header_seen && log.t.is_empty() && stale == 0 && f[0].parse::<f64>().is_err() {
-            header_seen = true;
-            continue;
-        }
+    for (n, f) in data_lines(&text) {
+        let here = format!("{}:{n}", path.display());
         if f.len() != 2 {
             return Err(format!(
                 "{here}: {} fields, 2 expected (t, burst hex)",
@@ -184,11 +183,7 @@ pub fn read_adis_capture(
             stale += 1;
             continue;
         }
-        if let Some(last) = log.t.last()
-            && t <= *last
-        {
-            return Err(format!("{here}: field `t`: {t} s does not follow {last} s"));
-        }
+        check_rising(&log, t, &here)?;
         log.t.push(t);
         let v = match kind {
             Kind::Gyro => s.gyro_rad_s,
