@@ -1,17 +1,9 @@
 //! The command line as a user meets it: `validate` refusing what cannot be flown,
 //! `--set` changing a key, `template` writing every key, output folders protected.
 
-use std::process::Command;
+mod common;
 
-fn host_sim(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_host-sim"))
-        .args(args)
-        .output()
-        .expect("host-sim runs");
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.success(), text)
-}
+use common::host_sim;
 
 #[test]
 fn validate_refuses_what_cannot_be_flown_and_says_why() {

@@ -1,16 +1,8 @@
 //! Ground tools on a run's files: the CCSDS AEM export read back against the estimate.
 
-use std::process::Command;
+mod common;
 
-fn host_sim(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_host-sim"))
-        .args(args)
-        .output()
-        .expect("host-sim runs");
-    let text =
-        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
-    (out.status.success(), text)
-}
+use common::host_sim;
 
 /// `export --aem` of a run: the message parses (CCSDS 504.0-B KVN, our reader), says
 /// its frames and convention, and its two segments are estimate.csv and truth.csv row
