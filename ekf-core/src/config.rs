@@ -5,6 +5,28 @@ use crate::units;
 /// The largest number of vector sensors (sun sensors, magnetometers) one filter takes.
 pub const MAX_VECTOR_SENSORS: usize = 4;
 
+/// The largest number of vector sensors with a [`CorrelatedError`] one filter takes.
+pub const MAX_CORRELATED: usize = 2;
+
+/// A vector sensor's slowly varying error: a rotation of the reading about the sensor's
+/// x and y axes (for a sun sensor, the detector's spatial calibration residual as the
+/// Sun moves across it; for any sensor, a mounting knowledge error) modelled as a
+/// first-order Gauss–Markov process of 1σ `sigma_rad` per axis and correlation time
+/// `tau_s`.
+///
+/// The filter carries it as *consider* states (Schmidt): their covariance with the
+/// error state is propagated and updated, so the estimate's covariance includes what
+/// the error can do, but they are not estimated, and nothing unobservable is fitted.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct CorrelatedError {
+    /// 1σ per sensor axis (x, y), rad.
+    pub sigma_rad: f32,
+    /// Correlation time, s: for a fixed map on the detector, its correlation length
+    /// over the rate at which the Sun crosses it.
+    pub tau_s: f32,
+}
+
 /// Gyro noise model `ω̃ = ω + β + ηv`, `β̇ = ηu` (SPEC §3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -169,8 +191,12 @@ pub struct VectorSensorConfig {
     /// `M`: rotation from the body frame to the sensor frame, row-major, so that a
     /// body vector `b` reads `M b` in the sensor frame.
     pub dcm_body_to_sensor: [[f32; 3]; 3],
-    /// 1σ direction error per axis, rad.
+    /// 1σ direction error per axis, rad: the white part of the error when
+    /// `correlated` is set.
     pub sigma_rad: f32,
+    /// The slowly varying part of the error, if it is modelled (at most
+    /// [`MAX_CORRELATED`] sensors).
+    pub correlated: Option<CorrelatedError>,
 }
 
 impl VectorSensorConfig {
@@ -180,6 +206,7 @@ impl VectorSensorConfig {
         VectorSensorConfig {
             dcm_body_to_sensor: IDENTITY3,
             sigma_rad,
+            correlated: None,
         }
     }
 
@@ -189,6 +216,7 @@ impl VectorSensorConfig {
         VectorSensorConfig {
             dcm_body_to_sensor: rot_y(angle_deg),
             sigma_rad,
+            correlated: None,
         }
     }
 }
@@ -288,6 +316,7 @@ impl FilterConfig {
                         units::vector_noise_to_angle(noise, magnitude)
                     }
                 },
+                correlated: None,
             });
         }
         let bias_rad_s = units::deg_per_s(d.gyro_initial_bias_deg_s);
@@ -335,7 +364,20 @@ impl FilterConfig {
                 if !is_rotation(&s.dcm_body_to_sensor) {
                     return Err(E::Mounting { slot: slot as u8 });
                 }
+                if let Some(c) = s.correlated
+                    && (!pos(c.sigma_rad) || !pos(c.tau_s))
+                {
+                    return Err(E::Correlated { slot: slot as u8 });
+                }
             }
+        }
+        let correlated = self
+            .vector_sensors
+            .iter()
+            .filter(|s| s.is_some_and(|s| s.correlated.is_some()))
+            .count();
+        if correlated > MAX_CORRELATED {
+            return Err(E::TooManyCorrelated);
         }
         if !pos(self.initial_sigma.attitude_rad) || !pos(self.initial_sigma.bias_rad_s) {
             return Err(E::InitialSigma);

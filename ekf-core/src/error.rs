@@ -21,6 +21,14 @@ pub enum ConfigError {
         /// The sensor slot.
         slot: u8,
     },
+    /// A vector sensor's correlated-error σ or correlation time is not positive and
+    /// finite.
+    Correlated {
+        /// The sensor slot.
+        slot: u8,
+    },
+    /// More than [`crate::MAX_CORRELATED`] vector sensors have a correlated error.
+    TooManyCorrelated,
     /// The vector-sensor slot is not configured (or does not exist).
     UnconfiguredSlot {
         /// The sensor slot.

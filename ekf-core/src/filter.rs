@@ -50,10 +50,25 @@
 //! propagated covariance of that moment, positive semi-definite by construction, and the
 //! correlation is under-stated rather than over-stated (the conservative side).
 //! `Q_w` uses the closed form above with `Δt` = that span.
+//!
+//! # Consider states (correlated sensor errors)
+//!
+//! A vector sensor given a [`crate::CorrelatedError`] reads `b = (I − [c×]) M A(q) r + v`
+//! with `c = (c_x, c_y, 0)` a Gauss–Markov rotation of σ² and τ about its own axes. In ECI
+//! axes that is `b_I ≈ r + [r×](δα + Σ_k c_k d_k)` with `d_k = A(q̂)ᵀ Mᵀ e_k`, so its
+//! columns are `H_c = [h_j · d_k]`. The filter keeps `Cov(δx, c)` (6 × 2 per sensor)
+//! beside P and the stationary `Cov(c) = σ² I` implicitly, and applies the Schmidt
+//! (consider) update: with `U_x = P Hᵀ + Cov(δx, c) H_cᵀ`, `U_c = Cov(c, δx) Hᵀ +
+//! σ² H_cᵀ` and `S = H U_x + H_c U_c + R`, `δx = U_x S⁻¹ ν`, `P ← P − U_x S⁻¹ U_xᵀ`,
+//! `Cov(δx, c) ← Cov(δx, c) − U_x S⁻¹ U_cᵀ`; `c` itself is never corrected (the
+//! Schmidt–Kalman filter, S. F. Schmidt 1966).
+//! Every other measurement updates `Cov(δx, c)` too (its `H_c` is zero), and
+//! propagation maps it by `Φ` and `e^{−Δt/τ}`. Without correlated sensors none of this
+//! runs.
 
 use heapless::Deque;
 
-use crate::config::FilterConfig;
+use crate::config::{FilterConfig, MAX_CORRELATED};
 use crate::error::{ConfigError, FilterError};
 use crate::init::{WeightedPair, quest, triad};
 use crate::math::{Mat3, Vec3, mat3_from_rows, normalize3, sqrt};
@@ -101,6 +116,85 @@ struct Cov {
     c: Mat3,
 }
 
+/// The covariance of the error state with the consider states (module docs): column
+/// `(i, k)` is `Cov(δx, c_ik)`, `c_ik` the correlated error of correlated sensor `i`
+/// about its axis `k` (x, y); `a` the attitude rows (ECI axes), `b` the bias rows.
+/// The consider states' own covariance is their stationary `σ² I`, uncorrelated between
+/// sensors, and is not stored.
+#[derive(Clone, Copy, Debug)]
+struct Consider {
+    a: [[Vec3; 2]; MAX_CORRELATED],
+    b: [[Vec3; 2]; MAX_CORRELATED],
+}
+
+impl Consider {
+    fn zero() -> Consider {
+        Consider {
+            a: [[Vec3::zeros(); 2]; MAX_CORRELATED],
+            b: [[Vec3::zeros(); 2]; MAX_CORRELATED],
+        }
+    }
+}
+
+/// The consider states the configuration asks for, fixed at construction.
+#[derive(Clone, Copy, Debug)]
+struct Correlated {
+    /// How many sensors have one (the first `n` entries below).
+    n: usize,
+    /// Index into the entries below by vector-sensor slot, or `u8::MAX`.
+    index: [u8; crate::config::MAX_VECTOR_SENSORS],
+    /// σ² per axis, rad².
+    var: [f32; MAX_CORRELATED],
+    /// 1/τ, 1/s.
+    inv_tau: [f32; MAX_CORRELATED],
+}
+
+impl Correlated {
+    fn from_config(cfg: &FilterConfig) -> Correlated {
+        let mut c = Correlated {
+            n: 0,
+            index: [u8::MAX; crate::config::MAX_VECTOR_SENSORS],
+            var: [0.0; MAX_CORRELATED],
+            inv_tau: [0.0; MAX_CORRELATED],
+        };
+        for (slot, s) in cfg.vector_sensors.iter().enumerate() {
+            if let Some(e) = s.and_then(|s| s.correlated)
+                && c.n < MAX_CORRELATED
+            {
+                c.index[slot] = c.n as u8;
+                c.var[c.n] = e.sigma_rad * e.sigma_rad;
+                c.inv_tau[c.n] = 1.0 / e.tau_s;
+                c.n += 1;
+            }
+        }
+        c
+    }
+
+    /// The entry of vector-sensor slot `slot`, if it has one.
+    fn of(&self, slot: u8) -> Option<usize> {
+        self.index
+            .get(usize::from(slot))
+            .map(|&i| usize::from(i))
+            .filter(|&i| i < self.n)
+    }
+}
+
+/// `e^{−x}` for `x ≥ 0` by its [2/2] Padé approximant, positive for every `x`, relative
+/// error below 2e-5 up to `x = 0.5` and 1e-13 at a 20 Hz step with τ ≥ 10 s: the
+/// consider states' decay over one step, without a call to `expf` in the loop.
+fn decay(x: f32) -> f32 {
+    let x2 = x * x * (1.0 / 12.0);
+    (1.0 - 0.5 * x + x2) / (1.0 + 0.5 * x + x2)
+}
+
+/// A vector measurement's own consider columns: the sensor's entry, the ECI
+/// directions `d_k = A_mᵀ Mᵀ e_k` its error turns the reading about, and σ².
+struct OwnError {
+    index: usize,
+    d: [Vec3; 2],
+    var: f32,
+}
+
 /// The filter state after initialisation.
 #[derive(Clone, Copy, Debug)]
 struct State {
@@ -109,6 +203,8 @@ struct State {
     att: Mat3,
     bias: Vec3,
     p: Cov,
+    /// Cross-covariance with the consider states (unused without any).
+    x: Consider,
     t_us: u64,
     last_gyro: Vec3,
     /// Tags within this many µs of the clock count as on time (a quarter step).
@@ -153,6 +249,7 @@ pub struct Mekf<const H: usize = HISTORY_LEN> {
     state: Option<State>,
     history: Deque<Step, H>,
     health: Health,
+    corr: Correlated,
 }
 
 impl Mekf<HISTORY_LEN> {
@@ -190,6 +287,7 @@ impl<const H: usize> Mekf<H> {
             state: None,
             history: Deque::new(),
             health: Health::default(),
+            corr: Correlated::from_config(&cfg),
         })
     }
 
@@ -278,6 +376,7 @@ impl<const H: usize> Mekf<H> {
             att: q.attitude_matrix(),
             bias,
             p,
+            x: Consider::zero(),
             t_us,
             last_gyro: bias,
             tol_us: 0,
@@ -393,7 +492,16 @@ impl<const H: usize> Mekf<H> {
         let q22 = su2 * dt;
         let k12 = 0.5 * su2 * dt;
         propagate_cov(&mut st.p, &f, q11, k12, q22);
-        let held = ceiling(&mut st.p, &self.cfg.p_ceiling);
+        for i in 0..self.corr.n {
+            // Cov(δx, c) ← Φ Cov(δx, c) e^{−Δt/τ}.
+            let phi = decay(dt * self.corr.inv_tau[i]);
+            for k in 0..2 {
+                let xb = st.x.b[i][k];
+                st.x.a[i][k] = (st.x.a[i][k] - f * xb) * phi;
+                st.x.b[i][k] = xb * phi;
+            }
+        }
+        let held = ceiling(&mut st.p, &mut st.x, self.corr.n, &self.cfg.p_ceiling);
         if held > 0 {
             st.t_settled_us = t_us;
         }
@@ -723,8 +831,9 @@ impl<const H: usize> Mekf<H> {
         }
         let gate = self.gate3;
         let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
-        let out = fuse(st, &self.cfg, win.as_ref(), dx, |p| {
-            star_kernel(p, hb.as_ref(), &r, &innov, gate)
+        let n = self.corr.n;
+        let out = fuse(st, &self.cfg, win.as_ref(), dx, |p, x| {
+            star_kernel(p, (x, n), hb.as_ref(), &r, &innov, gate)
         })?;
         Ok(FusionStatus {
             sensor: SensorId::Star,
@@ -806,6 +915,28 @@ impl<const H: usize> Mekf<H> {
                 }
             }
         }
+        let own = self.corr.of(m.slot).map(|index| {
+            // d_k = A_mᵀ Mᵀ e_k with A_mᵀ = A(q̂)ᵀ A(Δ), as for the reading itself.
+            let d = core::array::from_fn(|k| {
+                let mut e = Vec3::zeros();
+                e[k] = 1.0;
+                let body = if self.aligned & (1 << m.slot) != 0 {
+                    e
+                } else {
+                    mounted_to_body(mount, &e)
+                };
+                let body = match &win {
+                    Some(w) => w.a_delta * body,
+                    None => body,
+                };
+                st.att.tr_mul(&body)
+            });
+            OwnError {
+                index,
+                d,
+                var: self.corr.var[index],
+            }
+        });
         let st = self.state.as_mut().ok_or(FilterError::NotInitialised)?;
         // R = σ² L² + ¼ tr P_αα (tr P_αα − rᵀ P_αα r) L²; the kernel has the last
         // factor as h₁ᵀ P_αα h₁ + h₂ᵀ P_αα h₂ (the rows are orthogonal, of length L,
@@ -816,8 +947,17 @@ impl<const H: usize> Mekf<H> {
             lin: 0.25 * tr,
         };
         let gate = self.gate2;
-        let out = fuse(st, &self.cfg, win.as_ref(), dx, |p| {
-            vector_kernel(p, &h, hb.as_ref(), r_var, &innov, gate)
+        let n = self.corr.n;
+        let out = fuse(st, &self.cfg, win.as_ref(), dx, |p, x| {
+            vector_kernel(
+                p,
+                (x, n, own.as_ref()),
+                &h,
+                hb.as_ref(),
+                r_var,
+                &innov,
+                gate,
+            )
         })?;
         let inv_l = rsqrt_near_one(l2);
         Ok(FusionStatus {
@@ -868,10 +1008,10 @@ fn fuse(
     cfg: &FilterConfig,
     win: Option<&Window>,
     dx: &mut [f32; 6],
-    kernel: impl FnOnce(&mut Cov) -> Result<KernelOut, FilterError>,
+    kernel: impl FnOnce(&mut Cov, &mut Consider) -> Result<KernelOut, FilterError>,
 ) -> Result<KernelOut, FilterError> {
     let q_w = win.map(|w| window_noise(w, cfg, st));
-    let out = with_window(&mut st.p, q_w.as_ref(), kernel)?;
+    let out = with_window(&mut st.p, &mut st.x, q_w.as_ref(), kernel)?;
     if let Some(corr) = out.correction {
         st.t_settled_us = st.t_us;
         if win.is_some() && !cov_positive_definite(&st.p) {
@@ -891,6 +1031,7 @@ fn fuse(
 /// and the correction is `[innov − R S⁻¹ innov, P_zβᵀ S⁻¹ innov]`; then back to δx.
 fn star_kernel(
     p: &mut Cov,
+    (x, n): (&mut Consider, usize),
     hb: Option<&Mat3>,
     r: &Mat3,
     innov: &Vec3,
@@ -932,6 +1073,23 @@ fn star_kernel(
     let c_new = sym_from_fn(|i, j| p.c[(i, j)] - bz.column(i).dot(&g.column(j)));
     let dz_a = innov - r * w;
     let dz_b = bz.transpose() * w;
+    // Cov(δx, c) ← Cov(δx, c) − P Hᵀ S⁻¹ u with u = H Cov(δx, c), in the same z
+    // coordinates: z-part M u, bias part − gᵀ u.
+    for i in 0..n {
+        for k in 0..2 {
+            let u = match hb {
+                Some(hb) => x.a[i][k] + hb * x.b[i][k],
+                None => x.a[i][k],
+            };
+            let xb = x.b[i][k] - g.tr_mul(&u);
+            let za = m * u;
+            x.a[i][k] = match hb {
+                Some(hb) => za - hb * xb,
+                None => za,
+            };
+            x.b[i][k] = xb;
+        }
+    }
     let (a_new, b_new, da) = match hb {
         Some(hb) => {
             let b_new = bz_new - hb * c_new;
@@ -966,6 +1124,7 @@ struct TangentNoise {
 
 fn vector_kernel(
     p: &mut Cov,
+    (x, n, own): (&mut Consider, usize, Option<&OwnError>),
     h: &[Vec3; 2],
     hb: Option<&[Vec3; 2]>,
     noise: TangentNoise,
@@ -983,12 +1142,42 @@ fn vector_kernel(
             ub[j] += p.c * hb[j];
         }
     }
+    // Consider states: H_c (this sensor's own columns, `hc[j][k] = h_j · d_k`) and
+    // U_c = Cov(c, δx) H_xᵀ + Cov(c) H_cᵀ, `uc[i][k][j]`, both from the old
+    // cross-covariance; then U_x gains Cov(δx, c) H_cᵀ.
+    let mut uc = [[[0.0f32; 2]; 2]; MAX_CORRELATED];
+    for i in 0..n {
+        for k in 0..2 {
+            for j in 0..2 {
+                let mut v = x.a[i][k].dot(&h[j]);
+                if let Some(hb) = hb {
+                    v += x.b[i][k].dot(&hb[j]);
+                }
+                uc[i][k][j] = v;
+            }
+        }
+    }
+    let hc = own.map(|o| {
+        let hc: [[f32; 2]; 2] =
+            core::array::from_fn(|j| core::array::from_fn(|k| h[j].dot(&o.d[k])));
+        for j in 0..2 {
+            for k in 0..2 {
+                ua[j] += x.a[o.index][k] * hc[j][k];
+                ub[j] += x.b[o.index][k] * hc[j][k];
+                uc[o.index][k][j] += o.var * hc[j][k];
+            }
+        }
+        hc
+    });
     let mut s = [[0.0f32; 2]; 2];
     for i in 0..2 {
         for j in i..2 {
             let mut v = h[i].dot(&ua[j]);
             if let Some(hb) = hb {
                 v += hb[i].dot(&ub[j]);
+            }
+            if let (Some(o), Some(hc)) = (own, &hc) {
+                v += hc[i][0] * uc[o.index][0][j] + hc[i][1] * uc[o.index][1][j];
             }
             s[i][j] = v;
         }
@@ -1047,6 +1236,14 @@ fn vector_kernel(
             p.b[(i, j)] -= ka[0][i] * ub[0][j] + ka[1][i] * ub[1][j];
         }
     }
+    // Cov(δx, c) ← Cov(δx, c) − K U_cᵀ.
+    for i in 0..n {
+        for k in 0..2 {
+            let [u0, u1] = uc[i][k];
+            x.a[i][k] -= ka[0] * u0 + ka[1] * u1;
+            x.b[i][k] -= kb[0] * u0 + kb[1] * u1;
+        }
+    }
     Ok(KernelOut {
         nis,
         s_diag,
@@ -1079,18 +1276,19 @@ fn window_noise(w: &Window, cfg: &FilterConfig, st: &State) -> Cov {
 /// leaves P exactly as it was.
 fn with_window(
     p: &mut Cov,
+    x: &mut Consider,
     q_w: Option<&Cov>,
-    kernel: impl FnOnce(&mut Cov) -> Result<KernelOut, FilterError>,
+    kernel: impl FnOnce(&mut Cov, &mut Consider) -> Result<KernelOut, FilterError>,
 ) -> Result<KernelOut, FilterError> {
     match q_w {
-        None => kernel(p),
+        None => kernel(p, x),
         Some(q) => {
             let mut pt = Cov {
                 a: p.a - q.a,
                 b: p.b - q.b,
                 c: p.c - q.c,
             };
-            let out = kernel(&mut pt)?;
+            let out = kernel(&mut pt, x)?;
             if out.correction.is_some() {
                 *p = Cov {
                     a: pt.a + q.a,
@@ -1126,7 +1324,7 @@ fn propagate_cov(p: &mut Cov, f: &Mat3, q11: f32, k12: f32, q22: f32) {
 
 /// Hold each diagonal element of P at its ceiling by scaling its row and column
 /// (`D P D` with `D` diagonal keeps P positive definite); returns how many were held.
-fn ceiling(p: &mut Cov, ceil: &[f32; 2]) -> u32 {
+fn ceiling(p: &mut Cov, x: &mut Consider, n_corr: usize, ceil: &[f32; 2]) -> u32 {
     let mut n = 0;
     for i in 0..3 {
         if p.a[(i, i)] > ceil[0] {
@@ -1136,6 +1334,9 @@ fn ceiling(p: &mut Cov, ceil: &[f32; 2]) -> u32 {
                 p.a[(j, i)] *= s;
                 p.b[(i, j)] *= s;
             }
+            for col in x.a.iter_mut().take(n_corr).flatten() {
+                col[i] *= s;
+            }
             n += 1;
         }
         if p.c[(i, i)] > ceil[1] {
@@ -1144,6 +1345,9 @@ fn ceiling(p: &mut Cov, ceil: &[f32; 2]) -> u32 {
                 p.c[(i, j)] *= s;
                 p.c[(j, i)] *= s;
                 p.b[(j, i)] *= s;
+            }
+            for col in x.b.iter_mut().take(n_corr).flatten() {
+                col[i] *= s;
             }
             n += 1;
         }
@@ -1229,6 +1433,7 @@ fn cov_finite(p: &Cov) -> bool {
 /// re-initialisation requested, the cause recorded.
 fn recover(st: &mut State, cfg: &FilterConfig, health: &mut Health, cause: RecoveryCause) {
     st.p = initial_cov(cfg);
+    st.x = Consider::zero();
     st.t_settled_us = st.t_us;
     if !(st.q.is_finite() && st.q.normalized().is_some()) {
         st.q = Quat::IDENTITY;

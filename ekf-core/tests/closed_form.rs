@@ -247,6 +247,25 @@ fn configuration_limits_are_checked() {
         Some(ConfigError::StarMounting)
     );
     assert_eq!(with(&|c| c.p_ceiling[0] = 1e-20), Some(ConfigError::Floor));
+    let corr = |sigma_rad, tau_s| Some(ekf_core::CorrelatedError { sigma_rad, tau_s });
+    let set = |c: &mut FilterConfig, slot: usize, e| {
+        if let Some(v) = c.vector_sensors[slot].as_mut() {
+            v.correlated = e;
+        }
+    };
+    assert_eq!(with(&|c| set(c, 0, corr(1e-3, 300.0))), None);
+    assert_eq!(
+        with(&|c| set(c, 1, corr(0.0, 300.0))),
+        Some(ConfigError::Correlated { slot: 1 })
+    );
+    assert_eq!(
+        with(&|c| set(c, 2, corr(1e-3, f32::NAN))),
+        Some(ConfigError::Correlated { slot: 2 })
+    );
+    assert_eq!(
+        with(&|c| (0..3).for_each(|s| set(c, s, corr(1e-3, 300.0)))),
+        Some(ConfigError::TooManyCorrelated)
+    );
     // Gating off: probability 1 is infinite thresholds.
     assert_eq!(with(&|c| c.gate_probability = 1.0), None);
 }

@@ -6,17 +6,34 @@ mod common;
 use common::reference::{RefMeas, RefMekf};
 use common::truth::{self, Truth};
 use common::{V3, att_error, q32, q64, qexp, qmul, us, v32};
-use ekf_core::{FilterConfig, Measurement, Mekf, StarMeasurement};
+use ekf_core::{CorrelatedError, FilterConfig, Measurement, Mekf, StarMeasurement};
 
 /// Fly both filters over one orbit, both started `initial_error_deg` (about a fixed
 /// axis) off the first star-tracker solution with zero bias and P₀ of that size; returns
 /// the (max, rms) of their attitude difference over the reference's 1σ after 1000 s.
-fn compare(initial_error_deg: f64, seed: u64) -> (f64, f64) {
-    let tc = truth::thesis_like(seed);
+/// `sun` replaces both sun sensors' white σ and gives them a correlated error;
+/// The star tracker reads every `star_every` steps.
+fn compare(
+    initial_error_deg: f64,
+    seed: u64,
+    sun: Option<(f32, CorrelatedError)>,
+    star_every: usize,
+) -> (f64, f64) {
+    let mut tc = truth::thesis_like(seed);
+    if let Some((white, e)) = sun {
+        tc.sun_sigma = f64::from(white);
+        tc.sun_correlated = Some((f64::from(e.sigma_rad), f64::from(e.tau_s)));
+    }
     let mut truth = Truth::new(tc.clone(), seed);
     let mut cfg = FilterConfig::thesis_default();
     cfg.initial_sigma.attitude_rad = (initial_error_deg.max(0.06) as f32).to_radians();
     cfg.initial_sigma.bias_rad_s = 3f32.to_radians();
+    if let Some((white, e)) = sun {
+        for v in cfg.vector_sensors.iter_mut().take(2).flatten() {
+            v.sigma_rad = white;
+            v.correlated = Some(e);
+        }
+    }
     let mut f = Mekf::new(cfg).unwrap();
     let s0 = truth.step();
     let off = qexp(&(V3::new(0.6, -0.48, 0.64) * initial_error_deg.to_radians()));
@@ -33,7 +50,7 @@ fn compare(initial_error_deg: f64, seed: u64) -> (f64, f64) {
         r.propagate(&s.gyro, tc.dt);
         let mut set = heapless::Vec::<Measurement, 4>::new();
         let mut rset = Vec::new();
-        if k % 20 == 0 {
+        if k % star_every == 0 {
             set.push(Measurement::Star(StarMeasurement {
                 q_eci_to_tracker: q32(&s.star),
                 t_us: us(s.t),
@@ -51,7 +68,8 @@ fn compare(initial_error_deg: f64, seed: u64) -> (f64, f64) {
                         *b,
                         truth::sun_eci(),
                         mounts[i],
-                        tc.sun_sigma,
+                        cfg.vector_sensors[i].unwrap().sigma_rad as f64,
+                        i as u8,
                     ));
                 }
             }
@@ -62,6 +80,7 @@ fn compare(initial_error_deg: f64, seed: u64) -> (f64, f64) {
             s.mag_ref,
             common::M3::identity(),
             cfg.vector_sensors[2].unwrap().sigma_rad as f64,
+            2,
         ));
         let rep = f.update(&set).unwrap();
         let (used, gated) = r.update(&rset);
@@ -107,7 +126,7 @@ fn compare(initial_error_deg: f64, seed: u64) -> (f64, f64) {
 
 #[test]
 fn f32_filter_tracks_f64_reference_over_one_orbit() {
-    let (max_ratio, rms_ratio) = compare(0.0, 7);
+    let (max_ratio, rms_ratio) = compare(0.0, 7, None, 20);
     assert!(max_ratio < 0.05, "f32 departs from f64 by {max_ratio} σ");
     assert!(rms_ratio < 0.01, "rms f32-f64 difference {rms_ratio} σ");
 }
@@ -117,7 +136,28 @@ fn f32_filter_tracks_f64_reference_from_a_30_degree_error() {
     // The first star update meets a 30° prior with a 23″ sensor (a variance ratio of
     // 2·10⁷, beyond f32's precision): every gating decision must still agree and the
     // f32 filter must land on the reference.
-    let (max_ratio, rms_ratio) = compare(30.0, 11);
+    let (max_ratio, rms_ratio) = compare(30.0, 11, None, 20);
     assert!(max_ratio < 0.05, "f32 departs from f64 by {max_ratio} σ");
     assert!(rms_ratio < 0.01, "rms f32-f64 difference {rms_ratio} σ");
+}
+
+#[test]
+fn consider_states_track_the_f64_schmidt_reference() {
+    // Both sun sensors with a 0.1° correlated error (τ 300 s) over 0.01° white, in
+    // the truth and in both filters' models: the f32
+    // filter's cross-covariance blocks against the reference's 10-state Joseph update
+    // with zeroed consider gains, with the star tracker at 1 Hz and once a minute (in
+    // between, sun sensors and magnetometer carry the attitude; without any star
+    // tracker the two filters' different error frames part at several degrees of
+    // error, consider states or not). The estimate, its 1σ and every gating decision
+    // agree.
+    let e = CorrelatedError {
+        sigma_rad: 0.1f32.to_radians(),
+        tau_s: 300.0,
+    };
+    for star_every in [20, 1200] {
+        let (max_ratio, rms_ratio) = compare(0.0, 7, Some((0.01f32.to_radians(), e)), star_every);
+        assert!(max_ratio < 0.05, "f32 departs from f64 by {max_ratio} σ");
+        assert!(rms_ratio < 0.01, "rms f32-f64 difference {rms_ratio} σ");
+    }
 }

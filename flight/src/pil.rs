@@ -23,8 +23,9 @@
 //! does not depend on either side's speed.
 
 use ekf_core::{
-    FilterConfig, GyroNoise, InitialSigma, MAX_SET, MAX_VECTOR_SENSORS, Measurement, SensorId,
-    StarMeasurement, StarTrackerConfig, VectorMeasurement, VectorSensorConfig,
+    CorrelatedError, FilterConfig, GyroNoise, InitialSigma, MAX_SET, MAX_VECTOR_SENSORS,
+    Measurement, SensorId, StarMeasurement, StarTrackerConfig, VectorMeasurement,
+    VectorSensorConfig,
 };
 use embedded_hal::spi::{ErrorKind, ErrorType, Operation, SpiDevice};
 use sensor_drivers::adis16405::{Calibration, DataReadyPin, GyroRange, TimeBase};
@@ -373,7 +374,13 @@ fn put_filter(w: &mut Writer<'_>, f: &FilterConfig) {
     w.m3(&f.star.dcm_body_to_tracker).f32s(&f.star.sigma_rad);
     for v in &f.vector_sensors {
         match v {
-            Some(v) => w.u8(1).m3(&v.dcm_body_to_sensor).f32(v.sigma_rad),
+            Some(v) => {
+                w.u8(1).m3(&v.dcm_body_to_sensor).f32(v.sigma_rad);
+                match v.correlated {
+                    Some(e) => w.u8(1).f32(e.sigma_rad).f32(e.tau_s),
+                    None => w.u8(0),
+                }
+            }
             None => w.u8(0),
         };
     }
@@ -400,9 +407,20 @@ fn get_filter(c: &mut Cursor<'_>) -> Option<FilterConfig> {
     let mut vector_sensors = [None; MAX_VECTOR_SENSORS];
     for v in &mut vector_sensors {
         if c.bool()? {
+            let dcm_body_to_sensor = c.m3()?;
+            let sigma_rad = c.f32()?;
+            let correlated = if c.bool()? {
+                Some(CorrelatedError {
+                    sigma_rad: c.f32()?,
+                    tau_s: c.f32()?,
+                })
+            } else {
+                None
+            };
             *v = Some(VectorSensorConfig {
-                dcm_body_to_sensor: c.m3()?,
-                sigma_rad: c.f32()?,
+                dcm_body_to_sensor,
+                sigma_rad,
+                correlated,
             });
         }
     }

@@ -3,7 +3,10 @@
 //! calibration of this unit) and its hardware — the production drivers, as the
 //! application's ports, on the simulated devices.
 
-use ekf_core::{Arw, DatasheetFigures, FilterConfig, Rrw, VectorNoise, VectorSensorFigures};
+use ekf_core::{
+    Arw, CorrelatedError, DatasheetFigures, FilterConfig, Rrw, VectorNoise, VectorSensorFigures,
+    units,
+};
 use flight::app::{AppConfig, FlightApp, Hardware};
 use flight::ports::{AdisImu, AdisSetup};
 use flight::refs::field::{Dipole as FlightDipole, FieldModel as FlightField};
@@ -104,6 +107,15 @@ pub fn filter_config(sc: &Scenario) -> FilterConfig {
         initial_attitude_deg: sc.filter.initial_attitude_deg as f32,
     };
     let mut cfg = FilterConfig::from_datasheet(&d);
+    if sc.sun_sensors.filter_correlated_deg > 0.0 {
+        let e = CorrelatedError {
+            sigma_rad: units::deg_rms(sc.sun_sensors.filter_correlated_deg as f32),
+            tau_s: sc.sun_sensors.filter_correlation_s as f32,
+        };
+        for s in cfg.vector_sensors.iter_mut().take(2).flatten() {
+            s.correlated = Some(e);
+        }
+    }
     cfg.gate_probability = sc.filter.gate_probability as f32;
     cfg.max_latency_s = sc.filter.max_latency_s as f32;
     cfg

@@ -221,14 +221,23 @@ pub struct SunConfig {
     pub spatial_rms_deg: f64,
     /// White noise per axis, degrees rms.
     pub white_deg: f64,
-    /// σ the filter is given per axis, degrees. Larger than the 0.1° error because the
-    /// spatial error is correlated over minutes: a filter told 0.1° white at 5 Hz would
-    /// average it down and believe itself to 0.005°. With ARW σv and rate f the
-    /// steady-state attitude variance is ≈ σv·σ/√f, which reaches (0.1°)² for σ ≈ 0.8°;
-    /// where the sun alone observes an axis for many minutes the filter remembers
-    /// longer than that, and 2° keeps it consistent (100 runs of thesis-3: attitude NEES
-    /// 2.96 with 2°, 3.24 with 1°; 3 expected).
+    /// White σ the filter is given per axis, degrees: the sensors' white noise, when
+    /// `filter_correlated_deg` describes the spatial error. Without consider states
+    /// (`filter_correlated_deg = 0`) it must stand for the spatial error too, which is
+    /// correlated over minutes: told 0.1° white at 5 Hz, a filter would average it
+    /// down and believe itself to 0.005°; 2° is then the figure that keeps thesis-3's
+    /// NEES mean near 3 (100 runs: 2.87), but no white σ keeps it in its band over time
+    /// (0.855 of times with 2°, 0.794 with 1°).
     pub filter_sigma_deg: f64,
+    /// The slowly varying error the filter is told each sensor has, degrees 1σ per
+    /// detector axis, carried as consider states (`ekf_core::CorrelatedError`): the
+    /// spatial error's 0.1° by default. 0: none, and `filter_sigma_deg` must cover it.
+    pub filter_correlated_deg: f64,
+    /// That error's correlation time, s. The map's features (0.3–1.5 detector units,
+    /// ≈ 15–55° near the boresight) pass at the orbit-rate turn of 0.063 °/s in
+    /// minutes; 300 s is taken, and thesis-3 is insensitive to it (100 runs, fraction
+    /// of times in the NEES band: 0.937 / 0.938 / 0.937 at 150 / 300 / 600 s).
+    pub filter_correlation_s: f64,
     /// Mounting knowledge error: each run draws each sensor's true mounting as the configured
     /// one turned by a rotation of this 1σ per axis (sensor frame), deg; the flight
     /// configuration keeps the configured mounting. 0: known exactly.
@@ -252,7 +261,9 @@ impl Default for SunConfig {
             fov_deg: 70.0,
             spatial_rms_deg: 0.1,
             white_deg: 0.01,
-            filter_sigma_deg: 2.0,
+            filter_sigma_deg: 0.01,
+            filter_correlated_deg: 0.1,
+            filter_correlation_s: 300.0,
             mount_error_deg: 0.0,
             albedo: 0.0,
             detect_fraction: 0.05,
@@ -561,6 +572,12 @@ impl Scenario {
         s.field.external_tau_s = 1800.0;
         s.sun_sensors.mount_error_deg = 0.1;
         s.sun_sensors.albedo = 0.3;
+        // Albedo moves the readings by 1.6° RMS (11° at worst): the sun sensors are a
+        // coarse aid beside the tracker, told 2° white. Consider states of 1.5° under
+        // 0.3° white gave the same accuracy and NEES (100 runs: 0.0260/0.0306/0.0370°,
+        // NEES 4.00 either way); 0.1° under 0.01° (the thesis scenarios') made z worse.
+        s.sun_sensors.filter_sigma_deg = 2.0;
+        s.sun_sensors.filter_correlated_deg = 0.0;
         s.star_tracker.mount_error_deg = 0.01;
         // A tracker time-tagging with its own clock, set over its UART (no PPS line):
         // 10 ms off the board clock, 5 ms of jitter.
@@ -815,6 +832,14 @@ impl Scenario {
         pos(
             self.sun_sensors.filter_sigma_deg,
             "sun_sensors.filter_sigma_deg",
+        )?;
+        nonneg(
+            self.sun_sensors.filter_correlated_deg,
+            "sun_sensors.filter_correlated_deg",
+        )?;
+        pos(
+            self.sun_sensors.filter_correlation_s,
+            "sun_sensors.filter_correlation_s",
         )?;
         pos(self.star_tracker.rate_hz, "star_tracker.rate_hz")?;
         nonneg(

@@ -128,13 +128,25 @@ fn star_tracker_scenarios_meet_the_thesis_and_fusion_never_hurts() {
             );
         }
     }
-    // Adding correctly weighted sensors never loses accuracy: thesis-4 is no worse than
-    // thesis-1 on any axis, seed by seed (same star-tracker noise, same truth).
+    // Adding correctly weighted sensors does not lose accuracy: thesis-4's mean RMS is
+    // no worse than thesis-1's on any axis (same star-tracker noise, same truth), and no
+    // seed is more than 1 % worse. Seed by seed it is not a theorem: the optimal filter
+    // lowers the expected error, and a sensor that adds little (the sun sensors carry
+    // their 0.1° spatial error as consider states) can cost a realisation 1e-5°.
+    let (m1, m4) = (mean_rms(&t1), mean_rms(&t4));
+    for i in 0..3 {
+        assert!(
+            m4[i] <= m1[i],
+            "axis {i}: fused mean RMS {:.5} > star-only {:.5}",
+            m4[i],
+            m1[i]
+        );
+    }
     for (a, b) in t1.iter().zip(&t4) {
         for i in 0..3 {
             assert!(
-                b.rms_deg[i] <= a.rms_deg[i],
-                "seed {} axis {i}: fused {:.5} > star-only {:.5}",
+                b.rms_deg[i] <= 1.01 * a.rms_deg[i],
+                "seed {} axis {i}: fused {:.5} > 1.01 × star-only {:.5}",
                 a.seed,
                 b.rms_deg[i],
                 a.rms_deg[i]

@@ -373,3 +373,30 @@ fn gyro_sample_jitter_adds_rate_times_interval_noise() {
         );
     }
 }
+
+/// thesis-3 (sun sensors and magnetometer) keeps its attitude NEES in band: 100 runs,
+/// the run-averaged NEES inside its 95 % χ² band at ≥ 90 % of the 1 Hz times. The
+/// sun sensors' spatial error is correlated over minutes; carried as consider states
+/// (`sun_sensors.filter_correlated_deg`) the filter's covariance covers it. Told the
+/// same error as 2° white instead, 0.855 of times were inside (README, thesis-3).
+#[test]
+fn thesis_3_monte_carlo_is_consistent_over_time() {
+    let sc = Scenario::built_in("thesis-3").expect("built-in");
+    let every = host_sim::montecarlo::sample_every(&sc);
+    let mc = host_sim::montecarlo::monte_carlo(&sc, 100, 1, every, false).expect("set");
+    let a = &mc.aggregate;
+    assert!(a.failures.is_empty(), "{:?}", a.failures);
+    // The band of a mean of 100 runs × 3 dof, as `montecarlo` tests it.
+    let (lo, hi) = host_sim::montecarlo::chi2_mean_band(300.0);
+    let (lo, hi) = (3.0 * lo, 3.0 * hi);
+    assert!(
+        a.nees_att_mean > lo && a.nees_att_mean < hi,
+        "NEES mean {} outside ({lo}, {hi})",
+        a.nees_att_mean
+    );
+    assert!(
+        a.nees_time_fraction_inside >= 0.90,
+        "fraction of times in band {}",
+        a.nees_time_fraction_inside
+    );
+}

@@ -1,23 +1,38 @@
-//! An f64 reference MEKF written plainly: full 6×6 matrices, full Joseph form, direct
+//! An f64 reference MEKF written plainly: full matrices, full Joseph form, direct
 //! trigonometric transition matrix — none of the f32 filter's block shortcuts.
+//!
+//! A sensor with a correlated error (`ekf_core::CorrelatedError`) adds two consider
+//! states, the error's rotations about the sensor's x and y axes, appended to the
+//! state as a Gauss–Markov process (`e^{−Δt/τ}` by `exp`). The Schmidt update is
+//! written here as the Joseph form with the consider rows of the gain set to zero:
+//! the covariance of any gain, so nothing of the f32 filter's cross-covariance
+//! bookkeeping is shared.
 
 use super::{M3, Q64, V3, dcm, skew};
-use nalgebra::{Matrix3x6, Matrix4, Matrix6, Matrix6x3, Vector6};
+use nalgebra::{Matrix4, SMatrix, SVector};
+
+/// State size: 6 error states and room for two correlated sensors' consider states
+/// (unused ones keep zero covariance and zero columns, so they change nothing).
+const N: usize = 10;
+type PMat = SMatrix<f64, N, N>;
 
 /// A measurement for the reference filter.
 #[derive(Clone, Copy, Debug)]
 pub enum RefMeas {
     /// Star-tracker quaternion.
     Star(Q64),
-    /// Vector sensor: sensor-frame direction, ECI reference, mounting, σ (rad).
-    Vector(V3, V3, M3, f64),
+    /// Vector sensor: sensor-frame direction, ECI reference, mounting, σ (rad), slot.
+    Vector(V3, V3, M3, f64, u8),
 }
 
 /// The reference filter.
 pub struct RefMekf {
     pub q: Q64,
     pub bias: V3,
-    pub p: Matrix6<f64>,
+    /// 6 error states, then two consider states per correlated sensor.
+    pub p: PMat,
+    /// Per correlated sensor: its slot, σ² (rad²) and τ (s), in slot order.
+    pub consider: Vec<(u8, f64, f64)>,
     pub arw: f64,
     pub rrw: f64,
     pub star_sigma: f64,
@@ -34,15 +49,30 @@ impl RefMekf {
             cfg.initial_sigma.attitude_rad as f64,
             cfg.initial_sigma.bias_rad_s as f64,
         );
-        let mut p = Matrix6::zeros();
+        let consider: Vec<(u8, f64, f64)> = cfg
+            .vector_sensors
+            .iter()
+            .enumerate()
+            .filter_map(|(slot, s)| {
+                s.and_then(|s| s.correlated)
+                    .map(|e| (slot as u8, (e.sigma_rad as f64).powi(2), e.tau_s as f64))
+            })
+            .collect();
+        assert!(consider.len() <= 2, "at most two correlated sensors");
+        let mut p = PMat::zeros();
         for i in 0..3 {
             p[(i, i)] = sig_att * sig_att;
             p[(i + 3, i + 3)] = sig_bias * sig_bias;
+        }
+        for (c, (_, var, _)) in consider.iter().enumerate() {
+            p[(6 + 2 * c, 6 + 2 * c)] = *var;
+            p[(7 + 2 * c, 7 + 2 * c)] = *var;
         }
         RefMekf {
             q: q.normalize(),
             bias,
             p,
+            consider,
             arw: cfg.gyro.arw_rad_sqrt_s as f64,
             rrw: cfg.gyro.rrw_rad_s_sqrt_s as f64,
             star_sigma: cfg.star.sigma_rad[0] as f64,
@@ -68,16 +98,23 @@ impl RefMekf {
                     - wx * wx * ((th - th.sin()) / (wn * wn * wn)),
             )
         };
-        let mut phi = Matrix6::identity();
+        let mut phi = PMat::identity();
         phi.fixed_view_mut::<3, 3>(0, 0).copy_from(&phi11);
         phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&phi12);
         let (sv2, su2) = (self.arw * self.arw, self.rrw * self.rrw);
-        let mut q = Matrix6::zeros();
+        let mut q = PMat::zeros();
         for i in 0..3 {
             q[(i, i)] = sv2 * dt + su2 * dt.powi(3) / 3.0;
             q[(i, i + 3)] = -su2 * dt * dt / 2.0;
             q[(i + 3, i)] = -su2 * dt * dt / 2.0;
             q[(i + 3, i + 3)] = su2 * dt;
+        }
+        for (c, (_, var, tau)) in self.consider.iter().enumerate() {
+            let e = (-dt / tau).exp();
+            for i in [6 + 2 * c, 7 + 2 * c] {
+                phi[(i, i)] = e;
+                q[(i, i)] = var * (1.0 - e * e);
+            }
         }
         self.p = phi * self.p * phi.transpose() + q;
         // Ω̄(ω) as a 4×4 matrix acting on q (Markley & Crassidis eq. 6.60).
@@ -100,10 +137,10 @@ impl RefMekf {
     /// Sequential update with one reset; returns (used, gated).
     pub fn update(&mut self, ms: &[RefMeas]) -> (usize, usize) {
         let a = dcm(&self.q);
-        let mut dx = Vector6::zeros();
+        let mut dx = SVector::<f64, N>::zeros();
         let (mut used, mut gated) = (0, 0);
         for m in ms {
-            let mut h = Matrix3x6::zeros();
+            let mut h = SMatrix::<f64, 3, N>::zeros();
             let (resid, r, gate) = match m {
                 RefMeas::Star(qm) => {
                     h.fixed_view_mut::<3, 3>(0, 0).copy_from(&M3::identity());
@@ -117,7 +154,7 @@ impl RefMekf {
                         )
                     }
                 }
-                RefMeas::Vector(b, r_eci, mount, sigma) => {
+                RefMeas::Vector(b, r_eci, mount, sigma, slot) => {
                     // Predicted ĥ = M A(q̂) r, H = [M [A(q̂) r ×] 0], residual in the
                     // tangent plane at ĥ with length 2 tan(angle/2), and R widened by the
                     // linearisation term ¼ tr P_αα (tr P_αα − r̂ᵀ P_αα r̂).
@@ -127,6 +164,14 @@ impl RefMekf {
                     let c = hh.dot(&b);
                     h.fixed_view_mut::<3, 3>(0, 0)
                         .copy_from(&(mount * skew(&ar)));
+                    // The reading is turned by the error c: b = (I − [c×]) M A r, so
+                    // ∂b/∂c_k = ĥ × e_k.
+                    if let Some(c) = self.consider.iter().position(|(s, _, _)| s == slot) {
+                        for k in 0..2 {
+                            let col = hh.cross(&V3::ith(k, 1.0));
+                            h.fixed_view_mut::<3, 1>(0, 6 + 2 * c + k).copy_from(&col);
+                        }
+                    }
                     let tr = self.p[(0, 0)] + self.p[(1, 1)] + self.p[(2, 2)];
                     let along = ar.dot(&(self.p.fixed_view::<3, 3>(0, 0) * ar));
                     (
@@ -145,9 +190,11 @@ impl RefMekf {
                 gated += 1;
                 continue;
             }
-            let k: Matrix6x3<f64> = self.p * h.transpose() * s_inv;
+            let mut k = self.p * h.transpose() * s_inv;
+            // Schmidt: the consider states are not corrected.
+            k.fixed_rows_mut::<{ N - 6 }>(6).fill(0.0);
             dx += k * innov;
-            let ikh = Matrix6::identity() - k * h;
+            let ikh = PMat::identity() - k * h;
             self.p = ikh * self.p * ikh.transpose() + k * rm * k.transpose();
             used += 1;
         }

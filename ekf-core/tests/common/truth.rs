@@ -1,7 +1,8 @@
 //! A synthetic f64 truth: attitude under a smooth body rate, a gyro with bias, angle
 //! and rate random walk (the discrete model of Crassidis & Junkins, *Optimal
 //! Estimation of Dynamic Systems*, §7.2.1), and star-tracker, sun-sensor and
-//! magnetometer measurements with white noise.
+//! magnetometer measurements with white noise; optionally a slowly varying sun-sensor
+//! error (first-order Gauss–Markov per sensor axis).
 
 use super::{M3, Q64, V3, dcm, qexp, qmul, rot_y};
 use rand::{Rng, SeedableRng, rngs::StdRng};
@@ -24,6 +25,8 @@ pub struct TruthConfig {
     pub star_sigma: f64,
     /// Sun-sensor direction 1σ per axis, rad.
     pub sun_sigma: f64,
+    /// A correlated sun-sensor error on top, per sensor x/y axis: (1σ rad, τ s).
+    pub sun_correlated: Option<(f64, f64)>,
     /// Magnetometer direction 1σ per axis, rad.
     pub mag_sigma: f64,
     /// Body rate as a function of time, rad/s.
@@ -42,6 +45,7 @@ pub fn thesis_like(seed: u64) -> TruthConfig {
         rrw: 0.00018f64.to_radians(),
         star_sigma: 70.0 / 3.0 / 3600.0 * std::f64::consts::PI / 180.0,
         sun_sigma: 0.1f64.to_radians(),
+        sun_correlated: None,
         mag_sigma: 1.25e-7 / 30e-6,
         omega: orbit_rate_with_wobble,
     }
@@ -104,6 +108,8 @@ pub struct Truth {
     t: f64,
     q: Q64,
     bias: V3,
+    /// The correlated sun-sensor error of each sensor (x, y; z unused), rad.
+    sun_gm: [V3; 2],
 }
 
 impl Truth {
@@ -115,6 +121,7 @@ impl Truth {
             cfg,
             rng: StdRng::seed_from_u64(seed),
             t: 0.0,
+            sun_gm: [V3::zeros(); 2],
         }
     }
 
@@ -153,7 +160,21 @@ impl Truth {
         let s_b = a * sun_eci();
         for (i, m) in sun_mounts().iter().enumerate() {
             let s = *m * s_b;
-            let noise = self.randn3() * c.sun_sigma;
+            let mut noise = self.randn3() * c.sun_sigma;
+            if let Some((sigma, tau)) = c.sun_correlated {
+                // Exact discretisation: e^{−Δt/τ} and σ √(1 − e^{−2Δt/τ}); drawn from
+                // a stationary start at the first step.
+                let e = (-dt / tau).exp();
+                let kick = self.randn3() * sigma;
+                let gm = &mut self.sun_gm[i];
+                *gm = if self.t <= dt * 1.5 {
+                    kick
+                } else {
+                    *gm * e + kick * (1.0 - e * e).sqrt()
+                };
+                gm.z = 0.0;
+                noise += *gm;
+            }
             let s = (dcm(&qexp(&noise)) * s).normalize();
             if s.z > 70f64.to_radians().cos() {
                 sun[i] = Some(s);
