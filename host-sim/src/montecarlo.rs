@@ -574,11 +574,20 @@ fn aggregate(
         ("mag", 2.0, nis(&|s| s.nis_mean.mag)),
     ] {
         if let Some(v) = value {
-            // The sun sensors are deliberately de-weighted (2° for a 0.1° error), so
-            // their NIS is expected far below 2: only an upper bound applies; the same
-            // for a magnetometer the filter is told more than its noise.
+            // Sun sensors told their white noise with the spatial error as consider
+            // states are weighted as they are, and tested both ways. Told a white σ
+            // that stands for everything (2° for 0.1° of correlated error, or for
+            // albedo), they are deliberately de-weighted and their NIS is expected
+            // far below 2: only an upper bound applies; the same for a magnetometer
+            // the filter is told more than its noise.
+            let u = &sc.sun_sensors;
+            let sun_deweighted = u.filter_correlated_deg == 0.0
+                || u.filter_sigma_deg > u.white_deg
+                || u.albedo > 0.0;
             let mag_deweighted = sc.magnetometer.filter_sigma() > sc.magnetometer.noise_t;
-            let lo = if name.starts_with("sun") || (name == "mag" && mag_deweighted) {
+            let lo = if (name.starts_with("sun") && sun_deweighted)
+                || (name == "mag" && mag_deweighted)
+            {
                 0.0
             } else {
                 0.85 * dof
