@@ -316,6 +316,13 @@ impl<const H: usize> FlightApp<H> {
         &self.offered
     }
 
+    /// The last gyro sample the IMU gave (body axes, rad/s, bias included): the rate
+    /// the last propagation used, or holds while it coasts.
+    #[must_use]
+    pub fn last_gyro(&self) -> [f32; 3] {
+        self.last_gyro
+    }
+
     /// The reference service (where the spacecraft believes it is).
     #[must_use]
     pub fn refs(&self) -> &ReferenceService {

@@ -63,7 +63,13 @@ fn columns(header: &[String], path: &Path, names: &[&str]) -> Result<Vec<usize>,
 /// of P from the telemetered 1σ (its diagonal: the off-diagonal terms are not in the
 /// files, so the NEES is the diagonal one, Σ (error/σ)²).
 pub fn samples(dir: &Path) -> Result<Vec<Sample>, String> {
-    let (tp, ep) = (dir.join("truth.csv"), dir.join("estimate.csv"));
+    samples_from(&dir.join("truth.csv"), &dir.join("estimate.csv"), true)
+}
+
+/// [`samples`] from a truth file and an estimate file wherever they are: at 1 Hz when
+/// `one_hz`, else every estimate row that has a truth row.
+pub fn samples_from(tp: &Path, ep: &Path, one_hz: bool) -> Result<Vec<Sample>, String> {
+    let (tp, ep) = (tp.to_path_buf(), ep.to_path_buf());
     let (th, tr) = read_numbers(&tp)?;
     let (eh, er) = read_numbers(&ep)?;
     let ti = columns(&th, &tp, &["t", "q1", "q2", "q3", "q4", "bx", "by", "bz"])?;
@@ -83,7 +89,7 @@ pub fn samples(dir: &Path) -> Result<Vec<Sample>, String> {
     let mut next = f64::NEG_INFINITY;
     for r in &er {
         let t = r[ei[0]];
-        if t + 1e-9 < next {
+        if one_hz && t + 1e-9 < next {
             continue;
         }
         let Some(x) = truth.get(&((t * 1000.0).round() as i64)) else {
@@ -110,8 +116,9 @@ pub fn samples(dir: &Path) -> Result<Vec<Sample>, String> {
     }
     if out.is_empty() {
         return Err(format!(
-            "{}: no estimate row matches a truth row",
-            dir.display()
+            "{}: no estimate row matches a row of {}",
+            ep.display(),
+            tp.display()
         ));
     }
     Ok(out)

@@ -29,6 +29,7 @@ pub mod output;
 pub mod pil;
 pub mod plots;
 pub mod record;
+pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod sensors;

@@ -275,6 +275,33 @@ enum Command {
         /// The run folder.
         dir: PathBuf,
     },
+    /// Run the flight filter over recorded measurements (`measurements.csv`, as `run`
+    /// writes it) as the flight application calls it, and write estimate.csv and
+    /// replay.json into the output folder; with a truth file, score the estimate as
+    /// `run` does. The scenario gives the flight configuration (filter figures,
+    /// mountings, magnetometer noise).
+    Replay {
+        #[command(flatten)]
+        scn: ScenarioArgs,
+        /// The measurements file: `t,sensor,m1,m2,m3,m4,r1,r2,r3` (README, "Your own
+        /// data").
+        #[arg(long)]
+        measurements: PathBuf,
+        /// A truth.csv to score against [default: truth.csv beside the measurements,
+        /// if there].
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out-replay")]
+        out: PathBuf,
+        /// Write into a non-empty output folder.
+        #[arg(long)]
+        force: bool,
+        /// Also draw attitude_error.png, bias_error.png and covariance.png (needs a
+        /// truth file).
+        #[arg(long)]
+        plots: bool,
+    },
     /// List the built-in scenarios.
     Scenarios,
     /// Print a built-in scenario as TOML: every parameter with its value, a starting
@@ -661,6 +688,29 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Replay {
+            scn,
+            measurements,
+            truth,
+            out,
+            force,
+            plots,
+        } => {
+            let sc = match scn.load() {
+                Ok(s) => s,
+                Err(e) => return usage_error(&e),
+            };
+            if let Err(e) = check_out(&out, force) {
+                return usage_error(&e);
+            }
+            match replay_cmd(&sc, &measurements, truth, &out, plots) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("host-sim: replay: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Scenarios => {
             for name in BUILT_IN {
                 let s = Scenario::built_in(name).expect("built-in");
@@ -990,4 +1040,97 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
     }
+}
+
+/// `replay`: read, replay, write, score, draw.
+#[allow(clippy::too_many_lines)]
+fn replay_cmd(
+    sc: &Scenario,
+    measurements: &std::path::Path,
+    truth: Option<PathBuf>,
+    out: &std::path::Path,
+    plots: bool,
+) -> Result<(), String> {
+    use host_sim::replay;
+    if sc.filter.initial_error_deg > 0.0 {
+        eprintln!(
+            "host-sim: replay: note: the scenario starts its filter {}° off on purpose; the file does not record the drawn start, so a replay of its run starts where the tracker says",
+            sc.filter.initial_error_deg
+        );
+    }
+    let rec = replay::read_measurements(measurements, sc)?;
+    let (est, counts) = replay::replay(sc, &rec)?;
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    host_sim::output::write_estimate(out, &sc.epoch_utc, &est)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    let truth = truth.or_else(|| {
+        let p = measurements.with_file_name("truth.csv");
+        p.exists().then_some(p)
+    });
+    // Scored on every estimate row, as `run` scores every step; drawn at 1 Hz.
+    let est_path = out.join("estimate.csv");
+    let samples = match &truth {
+        Some(t) => Some(host_sim::folder::samples_from(t, &est_path, false)?),
+        None => None,
+    };
+    let score = samples
+        .as_ref()
+        .and_then(|s| replay::score(s, sc.metrics_from_s));
+    println!(
+        "replayed {}: {} rows, {} ticks, {} propagations, {} start(s), {} estimates",
+        measurements.display(),
+        counts.rows,
+        counts.ticks,
+        counts.propagated,
+        counts.inits,
+        est.len()
+    );
+    println!("sensor   fused   gated");
+    for (k, name) in ["star", "sun1", "sun2", "mag"].iter().enumerate() {
+        println!("{name:<6} {:>7} {:>7}", counts.fused[k], counts.gated[k]);
+    }
+    println!("rows not used: {}", counts.skipped_total());
+    for (why, n) in &counts.skipped {
+        println!("  {n:>7}  {why}");
+    }
+    if let Some(s) = &score {
+        println!(
+            "against {}: RMS error {:.4} / {:.4} / {:.4} deg, filter 1σ {:.4} / {:.4} / {:.4} deg, inside 3σ {:.1} / {:.1} / {:.1} %, diagonal NEES {:.2} (3 expected), {} samples from {} s",
+            truth
+                .as_ref()
+                .map_or(String::new(), |t| t.display().to_string()),
+            s.rms_deg[0],
+            s.rms_deg[1],
+            s.rms_deg[2],
+            s.sigma_rms_deg[0],
+            s.sigma_rms_deg[1],
+            s.sigma_rms_deg[2],
+            100.0 * s.in_3sigma[0],
+            100.0 * s.in_3sigma[1],
+            100.0 * s.in_3sigma[2],
+            s.nees_diag_mean,
+            s.samples,
+            sc.metrics_from_s
+        );
+    }
+    let summary = replay::ReplaySummary {
+        scenario: sc.name.clone(),
+        measurements: measurements.display().to_string(),
+        counts,
+        estimates: est.len(),
+        score,
+        truth: truth.as_ref().map(|t| t.display().to_string()),
+    };
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("replay.json"), json + "\n")
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    if plots {
+        let t = truth
+            .as_ref()
+            .ok_or("--plots needs a truth file (--truth)")?;
+        let s = host_sim::folder::samples_from(t, &est_path, true)?;
+        host_sim::plots::plot_errors(out, &sc.name, &s).map_err(|e| e.to_string())?;
+    }
+    println!("wrote {}/estimate.csv, replay.json", out.display());
+    Ok(())
 }

@@ -5,6 +5,7 @@ use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+use crate::record::EstRow;
 use crate::run::{Logs, Summary};
 
 /// Write the four files into `dir` (created if missing).
@@ -59,7 +60,7 @@ pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<
     for m in &logs.meas {
         write!(
             w,
-            "{:.3},{},{:.9e},{:.9e},{:.9e},",
+            "{:.6},{},{:.9e},{:.9e},{:.9e},",
             m.t, m.sensor, m.m[0], m.m[1], m.m[2]
         )?;
         if m.n == 4 {
@@ -71,13 +72,20 @@ pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<
         }
     }
     w.flush()?;
+    write_estimate(dir, &summary.epoch_utc, &logs.est)?;
+    let json = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
+    fs::write(dir.join("summary.json"), json + "\n")
+}
+
+/// Write `estimate.csv` into `dir`: one row per estimate, times in s since `epoch_utc`.
+pub fn write_estimate(dir: &Path, epoch_utc: &str, est: &[EstRow]) -> std::io::Result<()> {
     let mut w = BufWriter::new(File::create(dir.join("estimate.csv"))?);
     writeln!(
         w,
-        "# estimate.csv: {epoch}; the attitude telemetry as the ground decoded it: q1..q4 estimated quaternion ECI (J2000) → body, scalar last; bx..bz gyro bias estimate, body axes, rad/s; s1..s3 attitude error 1σ, rad, s4..s6 bias 1σ, rad/s"
+        "# estimate.csv: t: s since epoch_utc {epoch_utc}; the attitude telemetry as the ground decoded it: q1..q4 estimated quaternion ECI (J2000) → body, scalar last; bx..bz gyro bias estimate, body axes, rad/s; s1..s3 attitude error 1σ, rad, s4..s6 bias 1σ, rad/s"
     )?;
     writeln!(w, "t,q1,q2,q3,q4,bx,by,bz,s1,s2,s3,s4,s5,s6")?;
-    for e in &logs.est {
+    for e in est {
         write!(w, "{:.3}", e.t)?;
         for x in e.q {
             write!(w, ",{x:.9}")?;
@@ -87,7 +95,5 @@ pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<
         }
         writeln!(w)?;
     }
-    w.flush()?;
-    let json = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
-    fs::write(dir.join("summary.json"), json + "\n")
+    w.flush()
 }

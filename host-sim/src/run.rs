@@ -239,7 +239,8 @@ pub fn fly(
             acc.nis(&craft.fused_nis());
         }
         if let Some(l) = logs.as_mut() {
-            log_step(l, &inst, &world, &craft.measurements(), &ground);
+            let gyro = craft.gyro();
+            log_step(l, &inst, &world, gyro, &craft.measurements(), &ground);
         }
         if let Some(n) = craft.instructions() {
             instructions.push(n);
@@ -410,10 +411,19 @@ pub fn fly(
     })
 }
 
-/// One step's truth, the measurements the application offered its filter (as the
-/// drivers decoded them, with the references it gave them), and each measurement's
-/// residual against the last estimate sent down before it.
-fn log_step(l: &mut Logs, inst: &Instruments, world: &World, offered: &[Measurement], g: &Ground) {
+/// One step's truth, the gyro sample and the measurements the application offered its
+/// filter (as the drivers decoded them, with the references it gave them), and each
+/// measurement's residual against the last estimate sent down before it. `gyro` is the
+/// driver's reading where the spacecraft shows it (on the host), else the simulated
+/// rate before the wire (under QEMU).
+fn log_step(
+    l: &mut Logs,
+    inst: &Instruments,
+    world: &World,
+    gyro: Option<[f32; 3]>,
+    offered: &[Measurement],
+    g: &Ground,
+) {
     let t = world.t;
     l.truth.push(TruthRow {
         t,
@@ -426,7 +436,7 @@ fn log_step(l: &mut Logs, inst: &Instruments, world: &World, offered: &[Measurem
         star_valid: inst.star_tracker_valid(),
     });
     if t > 0.0 {
-        let g = inst.last_gyro;
+        let g = gyro.map_or(inst.last_gyro, |g| V3::from(g.map(f64::from)));
         l.meas.push(MeasRow {
             t,
             sensor: "gyro",

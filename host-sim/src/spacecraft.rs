@@ -43,6 +43,10 @@ pub trait Spacecraft {
     fn fused_nis(&self) -> Vec<(SensorId, f32)>;
     /// The measurements the last tick offered the filter.
     fn measurements(&self) -> Vec<Measurement>;
+    /// The last gyro sample as the driver decoded it, where the loop can see it.
+    fn gyro(&self) -> Option<[f32; 3]> {
+        None
+    }
     /// Fused and gated counts so far: star tracker, vector slots 0, 1, 2.
     fn counts(&self) -> [Counts; 4];
     /// Instructions the last tick took, where they are counted (under QEMU).
@@ -135,6 +139,10 @@ impl Spacecraft for OnHost<'_> {
 
     fn measurements(&self) -> Vec<Measurement> {
         self.app.last_measurements().to_vec()
+    }
+
+    fn gyro(&self) -> Option<[f32; 3]> {
+        Some(self.app.last_gyro())
     }
 
     fn counts(&self) -> [Counts; 4] {

@@ -1,0 +1,154 @@
+//! Replay: a run's measurements.csv through the flight filter again gives the run's
+//! estimate bit for bit; bad input is refused with its file, line and column.
+
+mod common;
+
+use common::host_sim;
+use host_sim::run::{RunOptions, run};
+use host_sim::scenario::Scenario;
+
+/// Fly `sc`, write its files, replay its measurements.csv: every estimate row equal
+/// to the run's, as f32 bits (quaternion, bias, 1σ) and time.
+fn replays_exactly(sc: &Scenario, tag: &str) {
+    let r = run(
+        sc,
+        RunOptions {
+            seed: 3,
+            log: true,
+            series_every: 0,
+        },
+    )
+    .expect("run");
+    let logs = r.logs.expect("logs");
+    let dir = std::env::temp_dir().join(format!("host-sim-replay-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    host_sim::output::write_run(&dir, &r.summary, &logs).expect("written");
+    let rec =
+        host_sim::replay::read_measurements(&dir.join("measurements.csv"), sc).expect("read back");
+    let (est, counts) = host_sim::replay::replay(sc, &rec).expect("replay");
+    assert_eq!(est.len(), logs.est.len(), "{tag}: estimate rows");
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (a, b) in est.iter().zip(&logs.est) {
+        assert!((a.t - b.t).abs() < 1e-9, "{tag}: t {} vs {}", a.t, b.t);
+        assert_eq!(bits(&a.q), bits(&b.q), "{tag}: q at t = {}", b.t);
+        assert_eq!(bits(&a.bias), bits(&b.bias), "{tag}: bias at t = {}", b.t);
+        assert_eq!(
+            bits(&a.sigma),
+            bits(&b.sigma),
+            "{tag}: sigma at t = {}",
+            b.t
+        );
+    }
+    // Every row used or counted: rows = fused + gated + starts' rows + skipped.
+    let used: usize = counts.fused.iter().chain(&counts.gated).sum::<usize>() + counts.propagated;
+    let start_rows = counts.rows - used - counts.skipped_total();
+    assert!(
+        (1..=2 * counts.inits).contains(&start_rows),
+        "{tag}: {counts:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_replays_bit_for_bit() {
+    // thesis-4 starts from the tracker, thesis-3 from a sun and field pair;
+    // `realistic` has a mounted tracker with its own clock (late, jittered solutions),
+    // albedo-gated sun readings and IGRF truth.
+    for name in ["thesis-4", "thesis-3", "realistic"] {
+        let sc = Scenario::built_in(name)
+            .expect("built-in")
+            .with_duration(Some(600.0));
+        replays_exactly(&sc, name);
+    }
+}
+
+#[test]
+fn replay_scores_against_truth_and_refuses_bad_rows() {
+    let dir = std::env::temp_dir().join(format!("host-sim-replay-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run_dir = dir.join("run");
+    let out = dir.join("replay");
+    let (ok, said) = host_sim(&[
+        "run",
+        "--scenario",
+        "thesis-4",
+        "--duration",
+        "1200",
+        "--out",
+        run_dir.to_str().expect("path"),
+    ]);
+    assert!(ok, "{said}");
+    let meas = run_dir.join("measurements.csv");
+    let (ok, said) = host_sim(&[
+        "replay",
+        "--scenario",
+        "thesis-4",
+        "--measurements",
+        meas.to_str().expect("path"),
+        "--out",
+        out.to_str().expect("path"),
+        "--plots",
+    ]);
+    assert!(ok, "{said}");
+    // Scored like `run`: the same RMS from the same rows.
+    let json = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).expect("written")).expect("json")
+    };
+    let summary = json(&run_dir.join("summary.json"));
+    let replayed = json(&out.join("replay.json"));
+    // The gyro samples of the ticks before the tracker's first solution started the
+    // filter (every tick in the file has one; t = 0 has no rows), printed and in
+    // replay.json.
+    let c = &replayed["counts"];
+    let before = c["ticks"].as_u64().expect("ticks") - c["propagated"].as_u64().expect("n");
+    assert!(before >= 1, "{c}");
+    assert_eq!(
+        c["skipped"]["gyro sample before the filter started"],
+        before
+    );
+    assert!(said.contains(&format!("rows not used: {before}")), "{said}");
+    for k in 0..3 {
+        let (a, b) = (
+            replayed["score"]["rms_deg"][k].as_f64().expect("score"),
+            summary["rms_deg"][k].as_f64().expect("rms"),
+        );
+        // Every 20 Hz step from 1000 s, the truth as truth.csv prints it (1e-10).
+        assert!((a / b - 1.0).abs() < 1e-4, "axis {k}: {a} vs {b}");
+    }
+    assert!(out.join("attitude_error.png").exists());
+    // A broken field, an unknown sensor: refused with file, line and column.
+    let text = std::fs::read_to_string(&meas).expect("read");
+    let lines: Vec<&str> = text.lines().collect();
+    let bad_at = 50;
+    let with = |k: usize, v: &str| {
+        let mut f: Vec<&str> = lines[bad_at - 1].split(',').collect();
+        f[k] = v;
+        f.join(",")
+    };
+    for (broken, want) in [
+        (with(2, "x"), "column `m1`: `x` is not a number"),
+        (with(1, "gps"), "column `sensor`: `gps`"),
+        (with(0, "NaN"), "column `t`"),
+    ] {
+        let mut l = lines.clone();
+        l[bad_at - 1] = &broken;
+        let bad = dir.join("bad.csv");
+        std::fs::write(&bad, l.join("\n")).expect("write");
+        let (ok, said) = host_sim(&[
+            "replay",
+            "--scenario",
+            "thesis-4",
+            "--measurements",
+            bad.to_str().expect("path"),
+            "--out",
+            dir.join("bad-out").to_str().expect("path"),
+            "--force",
+        ]);
+        assert!(!ok, "{said}");
+        assert!(
+            said.contains(&format!("bad.csv:{bad_at}:")) && said.contains(want),
+            "{said}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
