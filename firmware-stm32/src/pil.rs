@@ -571,6 +571,7 @@ mod app {
                         offered: summary.offered,
                         initialised: summary.initialised,
                         updated: summary.updated,
+                        gyro: app.last_gyro(),
                         state,
                         fused_nis: heapless::Vec::new(),
                         measurements: heapless::Vec::new(),

@@ -444,6 +444,8 @@ impl<const H: usize> FlightApp<H> {
         hw: &mut Hardware<I, S1, S2, T>,
     ) -> TickSummary {
         let mut summary = TickSummary::default();
+        // Cleared first, so a tick without an IMU sample reports nothing offered.
+        self.offered.clear();
         let reading = match hw.imu.read() {
             Ok(r) => {
                 self.imu_faults_in_row = 0;
@@ -477,7 +479,6 @@ impl<const H: usize> FlightApp<H> {
         };
         self.last_gyro = reading.gyro_rad_s;
         self.coast_gyro = Some(reading.gyro_rad_s);
-        self.offered.clear();
         let running = self.filter.is_initialised() && !self.filter.reinit_requested();
         if running {
             // Refused gyro samples are counted in the filter's health.

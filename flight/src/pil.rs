@@ -657,6 +657,8 @@ pub struct Done {
     pub initialised: bool,
     /// The filter ran an update.
     pub updated: bool,
+    /// The last gyro sample as the driver decoded it, rad/s ([`crate::app::FlightApp::last_gyro`]).
+    pub gyro: [f32; 3],
     /// The filter, once initialised.
     pub state: Option<FilterState>,
     /// NIS of each measurement fused in this tick's update.
@@ -691,7 +693,8 @@ impl Done {
             .bool(self.propagated)
             .u8(self.offered)
             .bool(self.initialised)
-            .bool(self.updated);
+            .bool(self.updated)
+            .f32s(&self.gyro);
         match &self.state {
             None => w.u8(0),
             Some(s) => {
@@ -739,6 +742,7 @@ impl Done {
         let offered = c.u8()?;
         let initialised = c.bool()?;
         let updated = c.bool()?;
+        let gyro = c.f32s()?;
         let state = if c.bool()? {
             let t_us = c.u64()?;
             let q = c.f32s()?;
@@ -785,6 +789,7 @@ impl Done {
             offered,
             initialised,
             updated,
+            gyro,
             state,
             fused_nis,
             measurements,
@@ -1065,6 +1070,7 @@ mod tests {
             offered: 2,
             initialised: false,
             updated: true,
+            gyro: [0.01, -0.02, 1.5],
             state: Some(FilterState {
                 t_us: 5_000_000,
                 q: [0.1, -0.2, 0.3, 0.927],

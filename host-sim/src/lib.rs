@@ -28,6 +28,7 @@ pub mod orbit;
 pub mod output;
 pub mod pil;
 pub mod plots;
+pub mod raw;
 pub mod record;
 pub mod replay;
 pub mod run;

@@ -77,6 +77,10 @@ enum Command {
         /// Also draw attitude_error.png, bias_error.png, covariance.png, residuals.png.
         #[arg(long)]
         plots: bool,
+        /// Also write raw.log: the board's wire traffic (ADIS16405 SPI transactions,
+        /// NSP exchanges, GPS and telecommand bytes, ticks) for `replay --raw`.
+        #[arg(long)]
+        raw_log: bool,
     },
     /// Processor in the loop: fly a scenario with the release flight firmware inside
     /// QEMU (netduinoplus2, STM32F405) in lock-step; writes the same files as `run`
@@ -285,8 +289,12 @@ enum Command {
         scn: ScenarioArgs,
         /// The measurements file: `t,sensor,m1,m2,m3,m4,r1,r2,r3` (README, "Your own
         /// data").
+        #[arg(long, required_unless_present = "raw", conflicts_with = "raw")]
+        measurements: Option<PathBuf>,
+        /// A raw byte log instead (`run --raw-log`, README "Your own data"): the flight
+        /// application and drivers run on it.
         #[arg(long)]
-        measurements: PathBuf,
+        raw: Option<PathBuf>,
         /// A truth.csv to score against [default: truth.csv beside the measurements,
         /// if there].
         #[arg(long)]
@@ -691,6 +699,7 @@ fn main() -> ExitCode {
         Command::Replay {
             scn,
             measurements,
+            raw,
             truth,
             out,
             force,
@@ -703,7 +712,12 @@ fn main() -> ExitCode {
             if let Err(e) = check_out(&out, force) {
                 return usage_error(&e);
             }
-            match replay_cmd(&sc, &measurements, truth, &out, plots) {
+            let input = match (measurements, raw) {
+                (Some(m), _) => Input::Measurements(m),
+                (None, Some(r)) => Input::Raw(r),
+                (None, None) => return usage_error("give --measurements FILE or --raw FILE"),
+            };
+            match replay_cmd(&sc, &input, truth, &out, plots) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("host-sim: replay: {e}");
@@ -995,6 +1009,7 @@ fn main() -> ExitCode {
             duration,
             metrics_from,
             plots,
+            raw_log,
         } => {
             let sc = match scn.load() {
                 Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
@@ -1004,14 +1019,17 @@ fn main() -> ExitCode {
                 return usage_error(&e);
             }
             eprintln!("host-sim: flying {} (seed {seed}) …", sc.name);
-            let result = match run(
-                &sc,
-                RunOptions {
-                    seed,
-                    log: true,
-                    series_every: 0,
-                },
-            ) {
+            let opts = RunOptions {
+                seed,
+                log: true,
+                series_every: 0,
+            };
+            let flown = if raw_log {
+                host_sim::run::run_recorded(&sc, opts).map(|(r, l)| (r, Some(l)))
+            } else {
+                run(&sc, opts).map(|r| (r, None))
+            };
+            let (result, raw) = match flown {
                 Ok(r) => r,
                 Err(e) => {
                     eprintln!("host-sim: {e}");
@@ -1021,6 +1039,12 @@ fn main() -> ExitCode {
             let logs = result.logs.unwrap_or_default();
             if let Err(e) = host_sim::output::write_run(&out, &result.summary, &logs) {
                 eprintln!("host-sim: writing {}: {e}", out.display());
+                return ExitCode::FAILURE;
+            }
+            if let Some(raw) = raw
+                && let Err(e) = host_sim::raw::write(&out.join("raw.log"), &raw)
+            {
+                eprintln!("host-sim: writing {}/raw.log: {e}", out.display());
                 return ExitCode::FAILURE;
             }
             if plots && let Err(e) = host_sim::plots::plot_run(&out, &sc.name, &logs) {
@@ -1042,24 +1066,45 @@ fn main() -> ExitCode {
     }
 }
 
+/// What `replay` reads.
+enum Input {
+    Measurements(PathBuf),
+    Raw(PathBuf),
+}
+
 /// `replay`: read, replay, write, score, draw.
-#[allow(clippy::too_many_lines)]
 fn replay_cmd(
     sc: &Scenario,
-    measurements: &std::path::Path,
+    input: &Input,
     truth: Option<PathBuf>,
     out: &std::path::Path,
     plots: bool,
 ) -> Result<(), String> {
     use host_sim::replay;
+    let (measurements, est, counts) = match input {
+        Input::Measurements(m) => {
+            let rec = replay::read_measurements(m, sc)?;
+            let (est, counts) = replay::replay(sc, &rec)?;
+            (m, est, Some(counts))
+        }
+        Input::Raw(r) => {
+            let log = host_sim::raw::read(r)?;
+            let (est, ticks) = host_sim::raw::replay(sc, &log)?;
+            println!(
+                "replayed {}: {} records, {ticks} ticks through the flight application and drivers",
+                r.display(),
+                log.records.len()
+            );
+            (r, est, None)
+        }
+    };
+    let measurements = measurements.as_path();
     if sc.filter.initial_error_deg > 0.0 {
         eprintln!(
             "host-sim: replay: note: the scenario starts its filter {}° off on purpose; the file does not record the drawn start, so a replay of its run starts where the tracker says",
             sc.filter.initial_error_deg
         );
     }
-    let rec = replay::read_measurements(measurements, sc)?;
-    let (est, counts) = replay::replay(sc, &rec)?;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     host_sim::output::write_estimate(out, &sc.epoch_utc, &est)
         .map_err(|e| format!("{}: {e}", out.display()))?;
@@ -1076,22 +1121,24 @@ fn replay_cmd(
     let score = samples
         .as_ref()
         .and_then(|s| replay::score(s, sc.metrics_from_s));
-    println!(
-        "replayed {}: {} rows, {} ticks, {} propagations, {} start(s), {} estimates",
-        measurements.display(),
-        counts.rows,
-        counts.ticks,
-        counts.propagated,
-        counts.inits,
-        est.len()
-    );
-    println!("sensor   fused   gated");
-    for (k, name) in ["star", "sun1", "sun2", "mag"].iter().enumerate() {
-        println!("{name:<6} {:>7} {:>7}", counts.fused[k], counts.gated[k]);
-    }
-    println!("rows not used: {}", counts.skipped_total());
-    for (why, n) in &counts.skipped {
-        println!("  {n:>7}  {why}");
+    if let Some(counts) = &counts {
+        println!(
+            "replayed {}: {} rows, {} ticks, {} propagations, {} start(s), {} estimates",
+            measurements.display(),
+            counts.rows,
+            counts.ticks,
+            counts.propagated,
+            counts.inits,
+            est.len()
+        );
+        println!("sensor   fused   gated");
+        for (k, name) in ["star", "sun1", "sun2", "mag"].iter().enumerate() {
+            println!("{name:<6} {:>7} {:>7}", counts.fused[k], counts.gated[k]);
+        }
+        println!("rows not used: {}", counts.skipped_total());
+        for (why, n) in &counts.skipped {
+            println!("  {n:>7}  {why}");
+        }
     }
     if let Some(s) = &score {
         println!(

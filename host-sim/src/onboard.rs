@@ -19,6 +19,7 @@ use std::cell::RefCell;
 
 use crate::field::FieldModel;
 use crate::math::{M3, V3, dcm_to_q, r1, r2, r3};
+use crate::raw::Tapped;
 use crate::record::{NoDelay, SimError};
 use crate::scenario::Scenario;
 use crate::wire::adis::AdisDevice;
@@ -29,19 +30,28 @@ use crate::wire::star::StarDevice;
 /// The application the simulator flies: 64 gyro samples of filter history (0.64 s at
 /// 100 Hz, enough for a 0.2 s-late star tracker at any step the scenarios use).
 pub type SimApp = FlightApp<64>;
-/// The IMU port on the simulated ADIS16405.
-pub type SimImu = AdisImu<AdisDevice, NoDelay>;
+/// The IMU port on the simulated ADIS16405 (its SPI traffic recorded on request).
+pub type SimImu = AdisImu<Tapped<AdisDevice>, NoDelay>;
 /// The NSP bus: both SS-411s and the star tracker on one simulated RS-485 pair, as on
 /// the board.
-pub type SimBus = RefCell<NspUart<NspBus>>;
+pub type NspWire = RefCell<NspUart<NspBus>>;
+/// The NSP bus as the drivers see it (its traffic recorded on request).
+pub type SimBus = RefCell<Tapped<NspUart<NspBus>>>;
 /// A handle on the NSP bus for one driver.
-pub type BusHandle<'a> = SharedUart<'a, NspUart<NspBus>>;
+pub type BusHandle<'a> = SharedUart<'a, Tapped<NspUart<NspBus>>>;
 /// A sun-sensor port on a simulated SS-411.
 pub type SimSun<'a> = Ss411<BusHandle<'a>, NoDelay>;
 /// The star-tracker port on the simulated tracker.
 pub type SimStar<'a> = StarTracker<BusHandle<'a>, NoDelay>;
 /// The spacecraft's sensors.
 pub type SimHardware<'a> = Hardware<SimImu, SimSun<'a>, SimSun<'a>, SimStar<'a>>;
+/// The production drivers on any SPI device and any UART.
+pub type DriversOn<'a, SPI, U> = Hardware<
+    AdisImu<SPI, NoDelay>,
+    Ss411<SharedUart<'a, U>, NoDelay>,
+    Ss411<SharedUart<'a, U>, NoDelay>,
+    StarTracker<SharedUart<'a, U>, NoDelay>,
+>;
 
 /// The NSP bus with its three devices, and the bus faults if any.
 pub fn nsp_bus(
@@ -49,7 +59,7 @@ pub fn nsp_bus(
     star: StarDevice,
     noise: Option<crate::wire::nsp::BusNoise>,
     protocol: crate::wire::ProtocolLog,
-) -> SimBus {
+) -> NspWire {
     let [a, b] = suns;
     let mut uart = NspUart::new(NspBus {
         devices: vec![Box::new(a), Box::new(b), Box::new(star)],
@@ -203,12 +213,16 @@ pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
 
 /// The drivers on the devices, as the application's hardware: the IMU on its SPI
 /// device, the sun sensors (0x39, 0x3A) and the star tracker (0x0E) sharing `bus`.
-pub fn hardware<'a>(
+pub fn hardware<'a, SPI, U>(
     sc: &Scenario,
-    imu: AdisDevice,
-    bus: &'a SimBus,
+    imu: SPI,
+    bus: &'a RefCell<U>,
     setup: AdisSetup,
-) -> SimHardware<'a> {
+) -> DriversOn<'a, SPI, U>
+where
+    SPI: embedded_hal::spi::SpiDevice,
+    U: embedded_io::Read + embedded_io::Write + embedded_io::ReadReady,
+{
     let [s1, s2] = [0x39u8, 0x3A].map(|address| {
         let cfg = Ss411Config {
             address,

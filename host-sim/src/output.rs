@@ -54,7 +54,7 @@ pub fn write_run(dir: &Path, summary: &Summary, logs: &Logs) -> std::io::Result<
     let mut w = BufWriter::new(File::create(dir.join("measurements.csv"))?);
     writeln!(
         w,
-        "# measurements.csv: {epoch}; every measurement as the driver decoded it, m1..m4 by sensor: gyro body rate, body axes, rad/s; star quaternion ECI (J2000) → body from the tracker, scalar last; sun1, sun2 unit Sun vector, sensor frame; mag field, body axes, T; r1..r3: the ECI (J2000) reference the filter was given (unit Sun vector; field, T)"
+        "# measurements.csv: {epoch}; every measurement as the driver decoded it, m1..m4 by sensor: gyro rate (bias included), body axes, rad/s; star quaternion ECI (J2000) → body from the tracker, scalar last; sun1, sun2 unit Sun vector, sensor frame; mag field, body axes, T; r1..r3: the ECI (J2000) reference the filter was given (unit Sun vector; field, T)"
     )?;
     writeln!(w, "t,sensor,m1,m2,m3,m4,r1,r2,r3")?;
     for m in &logs.meas {

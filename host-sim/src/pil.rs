@@ -687,6 +687,10 @@ impl Spacecraft for Pil {
             .map_or([Counts::default(); 4], |d| d.counts)
     }
 
+    fn gyro(&self) -> Option<[f32; 3]> {
+        self.done.as_ref().map(|d| d.gyro)
+    }
+
     fn instructions(&self) -> Option<u32> {
         self.done.as_ref().map(|d| d.instructions)
     }

@@ -382,8 +382,9 @@ pub struct ReplaySummary {
     pub scenario: String,
     /// The file replayed.
     pub measurements: String,
-    /// What was read, used and skipped.
-    pub counts: ReplayCounts,
+    /// What was read, used and skipped (a measurements file; a raw log is checked
+    /// record by record instead, and any record left over is an error).
+    pub counts: Option<ReplayCounts>,
     /// Estimates written.
     pub estimates: usize,
     /// Against the truth file, when one was given or found.

@@ -27,6 +27,7 @@ use crate::spacecraft::{OnHost, Spacecraft};
 use crate::world::World;
 
 pub use crate::onboard::{filter_config, star_mount};
+use crate::raw::Tapped;
 pub use crate::record::*;
 
 /// Seconds to the board's µs clock.
@@ -121,9 +122,42 @@ pub fn run_observed(
         devices.bus_noise,
         devices.protocol.clone(),
     );
-    let hw = onboard::hardware(sc, devices.imu, &bus, setup);
+    let bus = std::cell::RefCell::new(Tapped::new(bus.into_inner(), None));
+    let hw = onboard::hardware(sc, Tapped::new(devices.imu, None), &bus, setup);
     let mut craft = OnHost::new(onboard::app(sc)?, hw);
     fly(sc, opts, world, inst, n_steps, &mut craft, observer)
+}
+
+/// [`run`] with the board's wire traffic recorded (the raw log, [`crate::raw`]).
+pub fn run_recorded(
+    sc: &Scenario,
+    opts: RunOptions,
+) -> Result<(RunResult, crate::raw::RawLog), SimError> {
+    let Start {
+        world,
+        inst,
+        devices,
+        n_steps,
+    } = Start::new(sc, opts.seed)?;
+    let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
+    let tap: crate::raw::Tap = std::rc::Rc::default();
+    tap.borrow_mut().mag_calibration = Some((setup.mag_cal.matrix, setup.mag_cal.bias));
+    let bus = onboard::nsp_bus(
+        devices.suns,
+        devices.star,
+        devices.bus_noise,
+        devices.protocol.clone(),
+    );
+    let bus = std::cell::RefCell::new(Tapped::new(bus.into_inner(), Some(tap.clone())));
+    let hw = onboard::hardware(sc, Tapped::new(devices.imu, Some(tap.clone())), &bus, setup);
+    let mut craft = OnHost::new(onboard::app(sc)?, hw).recording(tap.clone());
+    let result = fly(sc, opts, world, inst, n_steps, &mut craft, None)?;
+    drop(craft);
+    drop(bus);
+    let log = std::rc::Rc::try_unwrap(tap)
+        .map(std::cell::RefCell::into_inner)
+        .map_err(|_| SimError::Filter("raw log still shared".into()))?;
+    Ok((result, log))
 }
 
 /// One scored step as the loop saw it (for long-run statistics such as the soak).
@@ -414,8 +448,8 @@ pub fn fly(
 /// One step's truth, the gyro sample and the measurements the application offered its
 /// filter (as the drivers decoded them, with the references it gave them), and each
 /// measurement's residual against the last estimate sent down before it. `gyro` is the
-/// driver's reading where the spacecraft shows it (on the host), else the simulated
-/// rate before the wire (under QEMU).
+/// driver's reading the spacecraft reports, else (no tick yet) the simulated rate
+/// before the wire.
 fn log_step(
     l: &mut Logs,
     inst: &Instruments,

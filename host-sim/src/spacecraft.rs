@@ -62,6 +62,7 @@ pub struct OnHost<'a> {
     gps: Vec<u8>,
     uplink: Vec<u8>,
     updated: bool,
+    tap: Option<crate::raw::Tap>,
 }
 
 impl std::fmt::Debug for OnHost<'_> {
@@ -81,7 +82,16 @@ impl<'a> OnHost<'a> {
             gps: Vec::new(),
             uplink: Vec::new(),
             updated: false,
+            tap: None,
         }
+    }
+
+    /// Record the bytes handed over and each tick into `tap` (with the devices'
+    /// traffic, which their [`crate::raw::Tapped`] wrappers record).
+    #[must_use]
+    pub fn recording(mut self, tap: crate::raw::Tap) -> OnHost<'a> {
+        self.tap = Some(tap);
+        self
     }
 }
 
@@ -95,6 +105,18 @@ impl Spacecraft for OnHost<'_> {
     }
 
     fn tick(&mut self, now_us: u64, downlink: &mut Vec<u8>) -> Result<TickSummary, SimError> {
+        if let Some(tap) = &self.tap {
+            use crate::raw::Stream;
+            let mut log = tap.borrow_mut();
+            log.now_us = now_us;
+            if !self.gps.is_empty() {
+                log.push(Stream::Gps, &[], &self.gps);
+            }
+            if !self.uplink.is_empty() {
+                log.push(Stream::Uplink, &[], &self.uplink);
+            }
+            log.push(Stream::Tick, &[], &[]);
+        }
         if !self.gps.is_empty() {
             self.app.gps_rx(now_us, &self.gps);
             self.gps.clear();

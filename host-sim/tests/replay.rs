@@ -152,3 +152,107 @@ fn replay_scores_against_truth_and_refuses_bad_rows() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A raw byte log (`run --raw-log`) through the flight application and the production
+/// drivers again: the run's estimate bit for bit, with NSP replies lost, split, late and
+/// duplicated and SPI bit errors on the way; the file reads back to the same records;
+/// one changed MISO byte changes the estimate from its tick on (the replay uses the
+/// bytes), and a changed request is refused with its line.
+#[test]
+fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
+    use host_sim::faults::Fault;
+    use host_sim::raw::{self, Stream};
+    let mut sc = Scenario::built_in("thesis-4")
+        .expect("built-in")
+        .with_duration(Some(400.0));
+    sc.faults = vec![
+        Fault::NspDrop {
+            start_s: 50.0,
+            duration_s: 60.0,
+            probability: 0.2,
+        },
+        Fault::NspSplit {
+            start_s: 110.0,
+            duration_s: 60.0,
+        },
+        Fault::NspLate {
+            start_s: 170.0,
+            duration_s: 60.0,
+            probability: 0.3,
+        },
+        Fault::NspDuplicate {
+            start_s: 230.0,
+            duration_s: 60.0,
+            probability: 0.3,
+        },
+        Fault::SpiBitFlips {
+            start_s: 290.0,
+            duration_s: 60.0,
+            ber: 1e-4,
+        },
+    ];
+    let (r, log) = host_sim::run::run_recorded(
+        &sc,
+        RunOptions {
+            seed: 4,
+            log: true,
+            series_every: 0,
+        },
+    )
+    .expect("run");
+    let want = r.logs.expect("logs").est;
+    let bits = |e: &host_sim::record::EstRow| {
+        e.q.iter()
+            .chain(&e.bias)
+            .chain(&e.sigma)
+            .map(|x| x.to_bits())
+            .collect::<Vec<_>>()
+    };
+    let dir = std::env::temp_dir().join(format!("host-sim-raw-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("raw.log");
+    raw::write(&path, &log).expect("written");
+    let back = raw::read(&path).expect("read back");
+    assert_eq!(back.records.len(), log.records.len());
+    assert_eq!(back.mag_calibration, log.mag_calibration);
+    let (est, ticks) = raw::replay(&sc, &back).expect("replay");
+    assert_eq!(ticks, 8001);
+    assert_eq!(est.len(), want.len());
+    for (a, b) in est.iter().zip(&want) {
+        assert!((a.t - b.t).abs() < 1e-9);
+        assert_eq!(bits(a), bits(b), "t = {}", b.t);
+    }
+    // One MISO byte of a burst at 200 s: the gyro's x rate, low byte.
+    let mut changed = back.clone();
+    let k = changed
+        .records
+        .iter()
+        .position(|r| r.stream == Stream::Adis && r.t_us >= 200_000_000 && r.rx.len() == 24)
+        .expect("a burst");
+    changed.records[k].rx[3] ^= 0x40;
+    let (est2, _) = raw::replay(&sc, &changed).expect("replay");
+    let first = est2
+        .iter()
+        .zip(&want)
+        .position(|(a, b)| bits(a) != bits(b))
+        .expect("the estimate changes");
+    assert!(
+        (want[first].t - 200.0).abs() < 0.051,
+        "first change at {}",
+        want[first].t
+    );
+    // A request the drivers do not send: refused, with its line.
+    let mut wrong = back.clone();
+    let k = wrong
+        .records
+        .iter()
+        .position(|r| r.stream == Stream::Nsp && r.t_us >= 100_000_000)
+        .expect("an exchange");
+    wrong.records[k].tx[1] ^= 0x01;
+    let e = raw::replay(&sc, &wrong).expect_err("refused");
+    assert!(
+        e.contains(&format!("line {}", wrong.records[k].line)),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
