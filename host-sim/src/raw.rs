@@ -124,28 +124,41 @@ impl<D: ErrorType> ErrorType for Tapped<D> {
     type Error = D::Error;
 }
 
+/// The bytes a transaction sends (MOSI), in order.
+fn mosi(ops: &[Operation<'_, u8>]) -> Vec<u8> {
+    let mut tx = Vec::new();
+    for op in ops {
+        match op {
+            Operation::Write(w) | Operation::Transfer(_, w) => tx.extend_from_slice(w),
+            Operation::TransferInPlace(b) => tx.extend_from_slice(b),
+            Operation::Read(_) | Operation::DelayNs(_) => {}
+        }
+    }
+    tx
+}
+
+/// The bytes a transaction received (MISO), in order, once it has run.
+fn miso(ops: &[Operation<'_, u8>]) -> Vec<u8> {
+    let mut rx = Vec::new();
+    for op in ops {
+        match op {
+            Operation::Read(r) | Operation::Transfer(r, _) | Operation::TransferInPlace(r) => {
+                rx.extend_from_slice(r);
+            }
+            Operation::Write(_) | Operation::DelayNs(_) => {}
+        }
+    }
+    rx
+}
+
 impl<D: SpiDevice> SpiDevice for Tapped<D> {
     fn transaction(&mut self, ops: &mut [Operation<'_, u8>]) -> Result<(), Self::Error> {
         let Some(tap) = self.tap.clone() else {
             return self.inner.transaction(ops);
         };
-        let mut tx = Vec::new();
-        for op in ops.iter() {
-            match op {
-                Operation::Write(w) | Operation::Transfer(_, w) => tx.extend_from_slice(w),
-                Operation::TransferInPlace(b) => tx.extend_from_slice(b),
-                Operation::Read(_) | Operation::DelayNs(_) => {}
-            }
-        }
+        let tx = mosi(ops);
         let result = self.inner.transaction(ops);
-        let mut rx = Vec::new();
-        for op in ops.iter() {
-            match op {
-                Operation::Read(r) | Operation::Transfer(r, _) => rx.extend_from_slice(r),
-                Operation::TransferInPlace(b) => rx.extend_from_slice(b),
-                Operation::Write(_) | Operation::DelayNs(_) => {}
-            }
-        }
+        let rx = miso(ops);
         let mut log = tap.borrow_mut();
         log.push(Stream::Adis, &tx, &rx);
         if let Some(r) = log.records.last_mut() {
@@ -384,14 +397,7 @@ impl SpiDevice for ReplaySpi {
             "ADIS16405",
         )
         .ok_or(Mismatch)?;
-        let mut tx = Vec::new();
-        for op in ops.iter() {
-            match op {
-                Operation::Write(w) | Operation::Transfer(_, w) => tx.extend_from_slice(w),
-                Operation::TransferInPlace(b) => tx.extend_from_slice(b),
-                Operation::Read(_) | Operation::DelayNs(_) => {}
-            }
-        }
+        let tx = mosi(ops);
         if tx != r.tx {
             self.problems.borrow_mut().push(format!(
                 "line {}: the ADIS16405 driver sent {}, the log has {}",

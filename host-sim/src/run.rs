@@ -109,23 +109,7 @@ pub fn run_observed(
     opts: RunOptions,
     observer: Option<&mut dyn Observer>,
 ) -> Result<RunResult, SimError> {
-    let Start {
-        world,
-        inst,
-        devices,
-        n_steps,
-    } = Start::new(sc, opts.seed)?;
-    let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
-    let bus = onboard::nsp_bus(
-        devices.suns,
-        devices.star,
-        devices.bus_noise,
-        devices.protocol.clone(),
-    );
-    let bus = std::cell::RefCell::new(Tapped::new(bus.into_inner(), None));
-    let hw = onboard::hardware(sc, Tapped::new(devices.imu, None), &bus, setup);
-    let mut craft = OnHost::new(onboard::app(sc)?, hw);
-    fly(sc, opts, world, inst, n_steps, &mut craft, observer)
+    fly_on_host(sc, opts, observer, None)
 }
 
 /// [`run`] with the board's wire traffic recorded (the raw log, [`crate::raw`]).
@@ -133,6 +117,22 @@ pub fn run_recorded(
     sc: &Scenario,
     opts: RunOptions,
 ) -> Result<(RunResult, crate::raw::RawLog), SimError> {
+    let tap: crate::raw::Tap = std::rc::Rc::default();
+    let result = fly_on_host(sc, opts, None, Some(tap.clone()))?;
+    let log = std::rc::Rc::try_unwrap(tap)
+        .map(std::cell::RefCell::into_inner)
+        .map_err(|_| SimError::Filter("raw log still shared".into()))?;
+    Ok((result, log))
+}
+
+/// The application compiled for the host on the simulated devices, its wire traffic
+/// recorded into `tap` when given.
+fn fly_on_host(
+    sc: &Scenario,
+    opts: RunOptions,
+    observer: Option<&mut dyn Observer>,
+    tap: Option<crate::raw::Tap>,
+) -> Result<RunResult, SimError> {
     let Start {
         world,
         inst,
@@ -140,24 +140,22 @@ pub fn run_recorded(
         n_steps,
     } = Start::new(sc, opts.seed)?;
     let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
-    let tap: crate::raw::Tap = std::rc::Rc::default();
-    tap.borrow_mut().mag_calibration = Some((setup.mag_cal.matrix, setup.mag_cal.bias));
+    if let Some(t) = &tap {
+        t.borrow_mut().mag_calibration = Some((setup.mag_cal.matrix, setup.mag_cal.bias));
+    }
     let bus = onboard::nsp_bus(
         devices.suns,
         devices.star,
         devices.bus_noise,
         devices.protocol.clone(),
     );
-    let bus = std::cell::RefCell::new(Tapped::new(bus.into_inner(), Some(tap.clone())));
-    let hw = onboard::hardware(sc, Tapped::new(devices.imu, Some(tap.clone())), &bus, setup);
-    let mut craft = OnHost::new(onboard::app(sc)?, hw).recording(tap.clone());
-    let result = fly(sc, opts, world, inst, n_steps, &mut craft, None)?;
-    drop(craft);
-    drop(bus);
-    let log = std::rc::Rc::try_unwrap(tap)
-        .map(std::cell::RefCell::into_inner)
-        .map_err(|_| SimError::Filter("raw log still shared".into()))?;
-    Ok((result, log))
+    let bus = std::cell::RefCell::new(Tapped::new(bus.into_inner(), tap.clone()));
+    let hw = onboard::hardware(sc, Tapped::new(devices.imu, tap.clone()), &bus, setup);
+    let mut craft = OnHost::new(onboard::app(sc)?, hw);
+    if let Some(t) = tap {
+        craft = craft.recording(t);
+    }
+    fly(sc, opts, world, inst, n_steps, &mut craft, observer)
 }
 
 /// One scored step as the loop saw it (for long-run statistics such as the soak).
