@@ -305,8 +305,8 @@ enum Command {
         /// Write into a non-empty output folder.
         #[arg(long)]
         force: bool,
-        /// Also draw attitude_error.png, bias_error.png and covariance.png (needs a
-        /// truth file).
+        /// Also draw attitude_error.png, bias_error.png, covariance.png (these need a
+        /// truth file) and residuals.png, as `run --plots` does.
         #[arg(long)]
         plots: bool,
     },
@@ -1081,21 +1081,21 @@ fn replay_cmd(
     plots: bool,
 ) -> Result<(), String> {
     use host_sim::replay;
-    let (measurements, est, counts) = match input {
+    let (measurements, est, residuals, counts) = match input {
         Input::Measurements(m) => {
             let rec = replay::read_measurements(m, sc)?;
-            let (est, counts) = replay::replay(sc, &rec)?;
-            (m, est, Some(counts))
+            let (est, residuals, counts) = replay::replay(sc, &rec)?;
+            (m, est, residuals, Some(counts))
         }
         Input::Raw(r) => {
             let log = host_sim::raw::read(r)?;
-            let (est, ticks) = host_sim::raw::replay(sc, &log)?;
+            let (est, residuals, ticks) = host_sim::raw::replay(sc, &log)?;
             println!(
                 "replayed {}: {} records, {ticks} ticks through the flight application and drivers",
                 r.display(),
                 log.records.len()
             );
-            (r, est, None)
+            (r, est, residuals, None)
         }
     };
     let measurements = measurements.as_path();
@@ -1177,6 +1177,7 @@ fn replay_cmd(
             .ok_or("--plots needs a truth file (--truth)")?;
         let s = host_sim::folder::samples_from(t, &est_path, true)?;
         host_sim::plots::plot_errors(out, &sc.name, &s).map_err(|e| e.to_string())?;
+        host_sim::plots::plot_residuals(out, &sc.name, &residuals).map_err(|e| e.to_string())?;
     }
     println!("wrote {}/estimate.csv, replay.json", out.display());
     Ok(())

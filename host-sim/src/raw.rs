@@ -490,7 +490,10 @@ impl embedded_io::ReadReady for ReplayUart {
 /// estimate after each tick once the filter is initialised (as it is sent down), and
 /// the ticks replayed. Any record the drivers did not ask for, or asked for
 /// differently, is an error naming its line.
-pub fn replay(sc: &Scenario, log: &RawLog) -> Result<(Vec<EstRow>, usize), String> {
+pub fn replay(
+    sc: &Scenario,
+    log: &RawLog,
+) -> Result<(Vec<EstRow>, crate::replay::Residuals, usize), String> {
     let now: Now = Rc::new(std::cell::Cell::new(0));
     let problems: Problems = Rc::new(RefCell::new(Vec::new()));
     let of = |s: Stream| -> VecDeque<Record> {
@@ -521,7 +524,8 @@ pub fn replay(sc: &Scenario, log: &RawLog) -> Result<(Vec<EstRow>, usize), Strin
     let mut hw = crate::onboard::hardware(sc, spi, &bus, setup);
     let mut app = crate::onboard::app(sc).map_err(|e| e.to_string())?;
     let mut downlink = Vec::new();
-    let mut est = Vec::new();
+    let mut est: Vec<EstRow> = Vec::new();
+    let mut residuals = crate::replay::Residuals::new();
     let mut ticks = 0;
     for r in &log.records {
         now.set(r.t_us);
@@ -531,6 +535,14 @@ pub fn replay(sc: &Scenario, log: &RawLog) -> Result<(Vec<EstRow>, usize), Strin
             Stream::Tick => {
                 app.tick(r.t_us, &mut hw, &mut downlink);
                 ticks += 1;
+                let t = r.t_us as f64 * 1e-6;
+                crate::replay::push_residuals(
+                    &mut residuals,
+                    sc,
+                    t,
+                    app.last_measurements(),
+                    est.last(),
+                );
                 if let Some(e) = app.filter().estimate() {
                     est.push(EstRow {
                         t: r.t_us as f64 * 1e-6,
@@ -554,5 +566,5 @@ pub fn replay(sc: &Scenario, log: &RawLog) -> Result<(Vec<EstRow>, usize), Strin
             "{left} adis/nsp records were never asked for by the drivers"
         ));
     }
-    Ok((est, ticks))
+    Ok((est, residuals, ticks))
 }

@@ -241,9 +241,36 @@ fn sensor_index(m: &Measurement) -> usize {
     }
 }
 
+/// Each measurement's residual against the estimate sent down on the tick before
+/// (`residuals.png`): `(t, sensor, deg)`, as `run` logs them.
+pub type Residuals = Vec<(f64, &'static str, f64)>;
+
+/// Append the residuals of `set`, offered on the tick at `t`, against `before`.
+pub fn push_residuals(
+    out: &mut Residuals,
+    sc: &Scenario,
+    t: f64,
+    set: &[Measurement],
+    before: Option<&EstRow>,
+) {
+    if let Some(b) = before {
+        let q = Q::from(b.q.map(f64::from));
+        for m in set {
+            out.push((
+                t,
+                crate::run::sensor_name(m),
+                crate::run::residual_deg(sc, m, &q),
+            ));
+        }
+    }
+}
+
 /// The estimate after each tick once the filter is initialised, as the application
-/// sends it down (stamped with the tick's time), and the counts.
-pub fn replay(sc: &Scenario, rec: &Recording) -> Result<(Vec<EstRow>, ReplayCounts), String> {
+/// sends it down (stamped with the tick's time), the residuals and the counts.
+pub fn replay(
+    sc: &Scenario,
+    rec: &Recording,
+) -> Result<(Vec<EstRow>, Residuals, ReplayCounts), String> {
     let mut f: Mekf<HISTORY> =
         Mekf::with_history(filter_config(sc)).map_err(|e| format!("filter: {e:?}"))?;
     let mut report = UpdateReport::default();
@@ -252,7 +279,8 @@ pub fn replay(sc: &Scenario, rec: &Recording) -> Result<(Vec<EstRow>, ReplayCoun
         ticks: rec.ticks.len(),
         ..ReplayCounts::default()
     };
-    let mut est = Vec::new();
+    let mut est: Vec<EstRow> = Vec::new();
+    let mut residuals = Residuals::new();
     let mut set: Vec<Measurement> = Vec::with_capacity(ekf_core::MAX_SET);
     for tick in &rec.ticks {
         let running = f.is_initialised() && !f.reinit_requested();
@@ -269,6 +297,9 @@ pub fn replay(sc: &Scenario, rec: &Recording) -> Result<(Vec<EstRow>, ReplayCoun
         }
         set.clear();
         set.extend(tick.set.iter().map(|(m, _)| *m));
+        let t = tick.t_us as f64 * 1e-6;
+        let before = est.last().filter(|e| e.t < t);
+        push_residuals(&mut residuals, sc, t, &set, before);
         if set.is_empty() {
         } else if running {
             if set.len() > ekf_core::MAX_SET {
@@ -328,7 +359,7 @@ pub fn replay(sc: &Scenario, rec: &Recording) -> Result<(Vec<EstRow>, ReplayCoun
             });
         }
     }
-    Ok((est, counts))
+    Ok((est, residuals, counts))
 }
 
 /// A replay scored against a truth file: per axis over `t ≥ from_s`, deg.

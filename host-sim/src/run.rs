@@ -484,11 +484,7 @@ fn log_step(
     for m in offered {
         match m {
             Measurement::Vector(v) => {
-                let name = match v.slot {
-                    0 => "sun1",
-                    1 => "sun2",
-                    _ => "mag",
-                };
+                let name = sensor_name(m);
                 let b = v.dir_sensor.map(f64::from);
                 let r = v.ref_eci.map(f64::from);
                 l.meas.push(MeasRow {
@@ -499,22 +495,14 @@ fn log_step(
                     r: Some(r),
                 });
                 if let Some(qe) = before {
-                    let mount = match v.slot {
-                        0 | 1 => crate::onboard::sun_mount(&inst.scenario, usize::from(v.slot)),
-                        _ => M3::identity(),
-                    };
-                    let bn = V3::from(b).normalize();
-                    let pred = mount * dcm(&qe) * V3::from(r).normalize();
                     l.residuals
-                        .push((t, name, bn.dot(&pred).clamp(-1.0, 1.0).acos().to_degrees()));
+                        .push((t, name, residual_deg(&inst.scenario, m, &qe)));
                 }
             }
             Measurement::Star(s) => {
                 // As the body attitude the flight software takes it: A(q_body) = Cᵀ
                 // A(q_tracker), C the configured mounting.
-                let q_mount = crate::math::dcm_to_q(&star_mount(&inst.scenario));
-                let q_tr = Q::from(s.q_eci_to_tracker.map(f64::from));
-                let q = qmul(&crate::math::qconj(&q_mount), &q_tr);
+                let q = star_body(&inst.scenario, s);
                 l.meas.push(MeasRow {
                     t: s.t_us as f64 * 1e-6,
                     sensor: "star",
@@ -524,9 +512,47 @@ fn log_step(
                 });
                 if let Some(qe) = before {
                     l.residuals
-                        .push((t, "star", att_error(&q, &qe).norm().to_degrees()));
+                        .push((t, "star", residual_deg(&inst.scenario, m, &qe)));
                 }
             }
         }
+    }
+}
+
+/// A star solution as the body attitude the flight software takes it:
+/// `A(q_body) = Cᵀ A(q_tracker)`, `C` the configured mounting.
+fn star_body(sc: &Scenario, s: &ekf_core::StarMeasurement) -> Q {
+    let q_mount = crate::math::dcm_to_q(&star_mount(sc));
+    let q_tr = Q::from(s.q_eci_to_tracker.map(f64::from));
+    qmul(&crate::math::qconj(&q_mount), &q_tr)
+}
+
+/// A measurement's residual against the estimate `before` it, deg: the angle between a
+/// direction and its prediction `M A(q) r`, or the star solution's rotation from the
+/// estimate (`residuals.png`).
+pub fn residual_deg(sc: &Scenario, m: &Measurement, before: &Q) -> f64 {
+    match m {
+        Measurement::Vector(v) => {
+            let mount = match v.slot {
+                0 | 1 => crate::onboard::sun_mount(sc, usize::from(v.slot)),
+                _ => M3::identity(),
+            };
+            let bn = V3::from(v.dir_sensor.map(f64::from)).normalize();
+            let pred = mount * dcm(before) * V3::from(v.ref_eci.map(f64::from)).normalize();
+            bn.dot(&pred).clamp(-1.0, 1.0).acos().to_degrees()
+        }
+        Measurement::Star(s) => att_error(&star_body(sc, s), before).norm().to_degrees(),
+    }
+}
+
+/// The name `measurements.csv` and `residuals.png` give a measurement's sensor.
+pub fn sensor_name(m: &Measurement) -> &'static str {
+    match m {
+        Measurement::Star(_) => "star",
+        Measurement::Vector(v) => match v.slot {
+            0 => "sun1",
+            1 => "sun2",
+            _ => "mag",
+        },
     }
 }

@@ -25,7 +25,17 @@ fn replays_exactly(sc: &Scenario, tag: &str) {
     host_sim::output::write_run(&dir, &r.summary, &logs).expect("written");
     let rec =
         host_sim::replay::read_measurements(&dir.join("measurements.csv"), sc).expect("read back");
-    let (est, counts) = host_sim::replay::replay(sc, &rec).expect("replay");
+    let (est, residuals, counts) = host_sim::replay::replay(sc, &rec).expect("replay");
+    // The residuals `run --plots` draws, the same from the file.
+    assert_eq!(residuals.len(), logs.residuals.len(), "{tag}: residuals");
+    for (a, b) in residuals.iter().zip(&logs.residuals) {
+        assert_eq!(
+            (a.1, a.2.to_bits()),
+            (b.1, b.2.to_bits()),
+            "{tag}: residual at {}",
+            b.0
+        );
+    }
     assert_eq!(est.len(), logs.est.len(), "{tag}: estimate rows");
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     for (a, b) in est.iter().zip(&logs.est) {
@@ -115,7 +125,9 @@ fn replay_scores_against_truth_and_refuses_bad_rows() {
         // Every 20 Hz step from 1000 s, the truth as truth.csv prints it (1e-10).
         assert!((a / b - 1.0).abs() < 1e-4, "axis {k}: {a} vs {b}");
     }
-    assert!(out.join("attitude_error.png").exists());
+    for png in ["attitude_error", "bias_error", "covariance", "residuals"] {
+        assert!(out.join(format!("{png}.png")).exists(), "{png}");
+    }
     // A broken field, an unknown sensor: refused with file, line and column.
     let text = std::fs::read_to_string(&meas).expect("read");
     let lines: Vec<&str> = text.lines().collect();
@@ -215,7 +227,7 @@ fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
     let back = raw::read(&path).expect("read back");
     assert_eq!(back.records.len(), log.records.len());
     assert_eq!(back.mag_calibration, log.mag_calibration);
-    let (est, ticks) = raw::replay(&sc, &back).expect("replay");
+    let (est, _, ticks) = raw::replay(&sc, &back).expect("replay");
     assert_eq!(ticks, 8001);
     assert_eq!(est.len(), want.len());
     for (a, b) in est.iter().zip(&want) {
@@ -230,7 +242,7 @@ fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
         .position(|r| r.stream == Stream::Adis && r.t_us >= 200_000_000 && r.rx.len() == 24)
         .expect("a burst");
     changed.records[k].rx[3] ^= 0x40;
-    let (est2, _) = raw::replay(&sc, &changed).expect("replay");
+    let (est2, _, _) = raw::replay(&sc, &changed).expect("replay");
     let first = est2
         .iter()
         .zip(&want)
