@@ -12,6 +12,13 @@ use sensor_drivers::adis16405::{Calibration, DataReadyPin, GyroRange, TimeBase};
 
 use crate::board;
 
+/// The gyro and magnetometer noise figures, from `build.rs`: the thesis's and the
+/// datasheet's, or those of a `host-sim characterize` fragment when the firmware is
+/// built with `ADCS_NOISE_TOML=path/config.toml` (README, "Your own data").
+pub mod noise {
+    include!(concat!(env!("OUT_DIR"), "/noise.rs"));
+}
+
 const IDENTITY: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
 /// Body → sensor for a rotation of `deg` about body y.
@@ -26,7 +33,8 @@ fn tracker_mount() -> [[f32; 3]; 3] {
     [[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]]
 }
 
-/// The filter: ADIS16405 gyro (ARW 0.028 °/√s, RRW 1.8e-4 °/s/√s, ±75 °/s; bias
+/// The filter: ADIS16405 gyro (ARW 0.028 °/√s, RRW 1.8e-4 °/s/√s unless a
+/// characterisation fragment gave others, [`noise`]; ±75 °/s; bias
 /// within 3 °/s before calibration), star tracker 70″ 3σ across and 490″ about the
 /// boresight, SS-411s at ±20° from +z about y with 2° rms, magnetometer 1.25e-7 T.
 #[must_use]
@@ -36,8 +44,8 @@ pub fn filter_config() -> FilterConfig {
         noise: VectorNoise::DegRms(2.0),
     };
     let d = DatasheetFigures {
-        gyro_arw: Arw::DegPerSqrtSecond(0.028),
-        gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(0.000_18),
+        gyro_arw: Arw::DegPerSqrtSecond(noise::GYRO_ARW_DEG_SQRT_S),
+        gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(noise::GYRO_RRW_DEG_S_SQRT_S),
         gyro_initial_bias_deg_s: 3.0,
         gyro_range_deg_s: 75.0,
         star_arcsec_3sigma: [70.0, 70.0, 490.0],
@@ -48,7 +56,7 @@ pub fn filter_config() -> FilterConfig {
             Some(VectorSensorFigures {
                 dcm_body_to_sensor: IDENTITY,
                 noise: VectorNoise::FieldRms {
-                    noise: 1.25e-7,
+                    noise: noise::MAG_NOISE_T,
                     magnitude: 30e-6,
                 },
             }),
@@ -74,7 +82,7 @@ pub fn app_config() -> AppConfig {
         sun_fitted: [true; 2],
         star_every: 20,
         mag_every: 1,
-        mag_noise_t: 1.25e-7,
+        mag_noise_t: noise::MAG_NOISE_T,
         star_lost_s: 10.0,
         housekeeping_every: board::TICK_HZ,
         imu_fault_limit: 20,

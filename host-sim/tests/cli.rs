@@ -3,6 +3,10 @@
 
 mod common;
 
+/// The firmware build's reader of the fragment, by path.
+#[path = "../../firmware-stm32/noise_fragment.rs"]
+mod noise_fragment;
+
 use common::host_sim;
 
 #[test]
@@ -100,7 +104,8 @@ fn the_template_has_every_key_and_flies_as_it_is() {
 /// `characterize` on a synthetic gyro log of known white noise (N = 0.028 °/√s,
 /// 0.5 °/s bias): the table and files appear, N is read back within 2 % (200 000
 /// samples: 1σ ≈ 0.2 %), the TOML fragment is a scenario `run --config` takes (checked
-/// with `validate`), and a broken line is refused with its line and field.
+/// with `validate`) and one the firmware's build takes (`firmware-stm32/noise_fragment.rs`),
+/// and a broken line is refused with its line and field.
 #[test]
 fn characterize_reads_a_gyro_log_and_writes_a_config_fragment() {
     use rand::SeedableRng;
@@ -155,6 +160,23 @@ fn characterize_reads_a_gyro_log_and_writes_a_config_fragment() {
         out.join("config.toml").to_str().expect("path"),
     ]);
     assert!(ok, "{said}");
+    // The firmware's build reads the same fragment (ADCS_NOISE_TOML): the figures it
+    // takes are the scenario's.
+    let fw = noise_fragment::parse(&toml).expect("the firmware takes it");
+    assert_eq!(fw.arw_deg_sqrt_s, Some(sc.gyro.arw_deg_sqrt_s));
+    assert_eq!(fw.rrw_deg_s_sqrt_s, Some(sc.gyro.rrw_deg_s_sqrt_s));
+    let e = noise_fragment::parse(&(toml.clone() + "[orbit]\naltitude_km = 500\n"))
+        .expect_err("refused");
+    assert!(e.contains("table [orbit]"), "{e}");
+    // The example fragment CI builds the firmware with is one `run --config` takes.
+    let example = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../firmware-stm32/noise.example.toml"
+    );
+    let (ok, said) = host_sim(&["validate", "--config", example]);
+    assert!(ok, "{said}");
+    let text = std::fs::read_to_string(example).expect("example");
+    assert!(noise_fragment::parse(&text).is_ok());
     // A broken line names the file, the line and the field.
     std::fs::write(&log, "t,x,y,z\n0.00,1,2,3\n0.01,1,oops,3\n").expect("log written");
     let (ok, said) = host_sim(&[
