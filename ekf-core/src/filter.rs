@@ -867,16 +867,22 @@ impl<const H: usize> Mekf<H> {
         } else {
             None
         };
-        let b_body = if self.aligned & (1 << m.slot) != 0 {
-            b_s
-        } else {
-            mounted_to_body(mount, &b_s)
+        // A sensor-frame vector in ECI at the measurement's epoch: A_mᵀ Mᵀ v with
+        // A_mᵀ = A(q̂)ᵀ A(Δ); for the reading and for its consider columns.
+        let aligned = self.aligned & (1 << m.slot) != 0;
+        let to_eci = |v: &Vec3| {
+            let body = if aligned {
+                *v
+            } else {
+                mounted_to_body(mount, v)
+            };
+            let body = match &win {
+                Some(w) => w.a_delta * body,
+                None => body,
+            };
+            st.att.tr_mul(&body)
         };
-        let b_body = match &win {
-            Some(w) => w.a_delta * b_body,
-            None => b_body,
-        };
-        let b_i = st.att.tr_mul(&b_body);
+        let b_i = to_eci(&b_s);
         let c = r.dot(&b_i);
         if c < -0.995 {
             return Err(FilterError::Unlinearisable);
@@ -916,20 +922,11 @@ impl<const H: usize> Mekf<H> {
             }
         }
         let own = self.corr.of(m.slot).map(|index| {
-            // d_k = A_mᵀ Mᵀ e_k with A_mᵀ = A(q̂)ᵀ A(Δ), as for the reading itself.
+            // d_k = A_mᵀ Mᵀ e_k.
             let d = core::array::from_fn(|k| {
                 let mut e = Vec3::zeros();
                 e[k] = 1.0;
-                let body = if self.aligned & (1 << m.slot) != 0 {
-                    e
-                } else {
-                    mounted_to_body(mount, &e)
-                };
-                let body = match &win {
-                    Some(w) => w.a_delta * body,
-                    None => body,
-                };
-                st.att.tr_mul(&body)
+                to_eci(&e)
             });
             OwnError {
                 index,

@@ -51,6 +51,9 @@ pub struct Recording {
     pub rows: usize,
 }
 
+/// The columns of `measurements.csv`.
+const COLUMNS: [&str; 9] = ["t", "sensor", "m1", "m2", "m3", "m4", "r1", "r2", "r3"];
+
 fn us(t: f64) -> Option<u64> {
     ekf_core::time::us_from_secs(t)
 }
@@ -73,20 +76,23 @@ pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String
         }
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if !header_seen {
-            let want = ["t", "sensor", "m1", "m2", "m3", "m4", "r1", "r2", "r3"];
-            if f != want {
+            if f != COLUMNS {
                 return Err(at(format!(
                     "header `{line}`, expected `{}`",
-                    want.join(",")
+                    COLUMNS.join(",")
                 )));
             }
             header_seen = true;
             continue;
         }
-        if f.len() != 9 {
-            return Err(at(format!("{} fields, expected 9", f.len())));
+        if f.len() != COLUMNS.len() {
+            return Err(at(format!(
+                "{} fields, expected {}",
+                f.len(),
+                COLUMNS.len()
+            )));
         }
-        let names = ["t", "sensor", "m1", "m2", "m3", "m4", "r1", "r2", "r3"];
+        let names = COLUMNS;
         let num = |k: usize| -> Result<f64, String> {
             let v: f64 = f[k]
                 .parse()
@@ -298,8 +304,7 @@ pub fn replay(
         set.clear();
         set.extend(tick.set.iter().map(|(m, _)| *m));
         let t = tick.t_us as f64 * 1e-6;
-        let before = est.last().filter(|e| e.t < t);
-        push_residuals(&mut residuals, sc, t, &set, before);
+        push_residuals(&mut residuals, sc, t, &set, est.last());
         if set.is_empty() {
         } else if running {
             if set.len() > ekf_core::MAX_SET {
