@@ -30,28 +30,20 @@ use crate::wire::star::StarDevice;
 /// The application the simulator flies: 64 gyro samples of filter history (0.64 s at
 /// 100 Hz, enough for a 0.2 s-late star tracker at any step the scenarios use).
 pub type SimApp = FlightApp<64>;
-/// The IMU port on the simulated ADIS16405 (its SPI traffic recorded on request).
-pub type SimImu = AdisImu<Tapped<AdisDevice>, NoDelay>;
 /// The NSP bus: both SS-411s and the star tracker on one simulated RS-485 pair, as on
 /// the board.
 pub type NspWire = RefCell<NspUart<NspBus>>;
-/// The NSP bus as the drivers see it (its traffic recorded on request).
-pub type SimBus = RefCell<Tapped<NspUart<NspBus>>>;
-/// A handle on the NSP bus for one driver.
-pub type BusHandle<'a> = SharedUart<'a, Tapped<NspUart<NspBus>>>;
-/// A sun-sensor port on a simulated SS-411.
-pub type SimSun<'a> = Ss411<BusHandle<'a>, NoDelay>;
-/// The star-tracker port on the simulated tracker.
-pub type SimStar<'a> = StarTracker<BusHandle<'a>, NoDelay>;
-/// The spacecraft's sensors.
-pub type SimHardware<'a> = Hardware<SimImu, SimSun<'a>, SimSun<'a>, SimStar<'a>>;
-/// The production drivers on any SPI device and any UART.
+/// The production drivers on any SPI device and any UART (the sun sensors and the
+/// star tracker sharing it).
 pub type DriversOn<'a, SPI, U> = Hardware<
     AdisImu<SPI, NoDelay>,
     Ss411<SharedUart<'a, U>, NoDelay>,
     Ss411<SharedUart<'a, U>, NoDelay>,
     StarTracker<SharedUart<'a, U>, NoDelay>,
 >;
+/// The spacecraft's sensors: the drivers on the simulated ADIS16405 and NSP bus, their
+/// traffic recorded on request ([`Tapped`]).
+pub type SimHardware<'a> = DriversOn<'a, Tapped<AdisDevice>, Tapped<NspUart<NspBus>>>;
 
 /// The NSP bus with its three devices, and the bus faults if any.
 pub fn nsp_bus(
