@@ -17,11 +17,15 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+#[cfg(feature = "alloc")]
+extern crate alloc;
+
 pub mod adis16405;
 pub mod clock;
 mod error;
 pub mod novatel;
 pub mod nsp;
+pub mod paced_tx;
 pub mod ss411;
 pub mod star_tracker;
 // The ring needs word-sized atomic loads and stores, which msp430-none-elf lacks (the

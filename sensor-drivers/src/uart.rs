@@ -16,6 +16,8 @@ use core::sync::atomic::{AtomicUsize, Ordering};
 use embedded_io::{ErrorKind, ErrorType, Read, ReadReady, Write};
 use heapless::spsc::{Consumer, Producer};
 
+use crate::paced_tx::WholeWrite;
+
 /// Receive-side counts, written only by the interrupt (so plain loads and stores are
 /// enough, also on cores without atomic read-modify-write). They wrap at `usize::MAX`
 /// (65 535 on a 16-bit MCU).
@@ -210,6 +212,8 @@ impl<TX: Write> Write for RingUart<'_, TX> {
     }
 }
 
+impl<TX: WholeWrite> WholeWrite for RingUart<'_, TX> {}
+
 /// An RS-485 transmitter: the driver-enable line goes high before the first byte of a
 /// request and low once [`Write::flush`] has waited out the last stop bit (the HAL's
 /// flush waits for transmission complete), so the bus is released for the reply.
@@ -253,6 +257,8 @@ impl<TX: Write, DE: embedded_hal::digital::OutputPin> Write for Rs485Tx<TX, DE> 
         r
     }
 }
+
+impl<TX: WholeWrite, DE: embedded_hal::digital::OutputPin> WholeWrite for Rs485Tx<TX, DE> {}
 
 /// One UART shared by several drivers on the same multi-drop bus (the NSP sensors on
 /// one RS-485 pair): each call borrows it for its own duration. The exchanges of one
@@ -318,3 +324,5 @@ impl<U: Write> Write for SharedUart<'_, U> {
         u.flush().map_err(SharedError::Uart)
     }
 }
+
+impl<U: WholeWrite> WholeWrite for SharedUart<'_, U> {}

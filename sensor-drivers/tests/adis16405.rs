@@ -50,7 +50,8 @@ fn write(addr: u8, value: u16) -> Vec<T<u8>> {
 }
 
 fn verified(mut script: Vec<T<u8>>) -> Adis16405<Mock<u8>, NoopDelay, Ready> {
-    let mut all = read(PROD_ID, 0x4015);
+    let mut all = read(SMPL_PRD, 0x0001); // power-on: 819.2 SPS, normal mode
+    all.extend(read(PROD_ID, 0x4015));
     all.extend(read(SENS_AVG, 0x0402)); // default: ±300 °/s, 4 taps
     all.append(&mut script);
     let spi = Mock::new(&all);
@@ -67,11 +68,15 @@ fn finish(dev: Adis16405<Mock<u8>, NoopDelay, Ready>) {
 
 #[test]
 fn verify_reads_product_id_and_range_with_stalls() {
-    let mut script = read(PROD_ID, 0x4015);
+    let mut script = read(SMPL_PRD, 0x0001);
+    script.extend(read(PROD_ID, 0x4015));
     script.extend(read(SENS_AVG, 0x0402));
     let spi = Mock::new(&script);
-    // Each frame is followed by the 50 µs stall.
+    // SMPL_PRD with the low-power stall (75 µs: the mode is not known yet), then each
+    // frame followed by the normal-mode 50 µs stall of the mode found.
     let delay = CheckedDelay::new(&[
+        D::delay_us(75),
+        D::delay_us(75),
         D::delay_us(50),
         D::delay_us(50),
         D::delay_us(50),
@@ -89,7 +94,9 @@ fn verify_reads_product_id_and_range_with_stalls() {
 
 #[test]
 fn wrong_product_id_hands_the_device_back() {
-    let spi = Mock::new(&read(PROD_ID, 0x4010));
+    let mut script = read(SMPL_PRD, 0x0001);
+    script.extend(read(PROD_ID, 0x4010));
+    let spi = Mock::new(&script);
     let Err((dev, e)) = Adis16405::new(spi, NoopDelay::new(), Timing::default()).verify() else {
         panic!("a wrong product ID must be refused");
     };
@@ -217,13 +224,15 @@ fn sample_period_and_data_ready() {
 
 #[test]
 fn software_reset_waits_and_rereads_the_range() {
-    let mut script = read(PROD_ID, 0x4015);
+    let mut script = read(SMPL_PRD, 0x0001);
+    script.extend(read(PROD_ID, 0x4015));
     script.extend(read(SENS_AVG, 0x0104));
     script.extend(write(GLOB_CMD, 0x0080));
     script.extend(read(SENS_AVG, 0x0402));
     let spi = Mock::new(&script);
     let stall = |n: usize| vec![D::delay_us(50); n];
-    let mut expect = stall(4 + 2);
+    let mut expect = vec![D::delay_us(75); 2];
+    expect.extend(stall(4 + 2));
     expect.push(D::delay_ms(170));
     expect.extend(stall(2));
     let delay = CheckedDelay::new(&expect);
@@ -291,4 +300,23 @@ fn calibration_is_applied_to_gyro_and_magnetometer() {
     assert_eq!(s.gyro_rad_s[0], 0.0);
     assert!((s.mag_t[0] - 29e-6).abs() < 1e-10);
     finish(dev);
+}
+
+#[test]
+fn a_device_left_in_low_power_mode_is_read_with_its_stall() {
+    // An MCU-only reset leaves SMPL_PRD = 0x81 (18.921 ms base, Ns = 1): low-power
+    // mode, 75 µs between frames from the first access on.
+    let mut script = read(SMPL_PRD, 0x0081);
+    script.extend(read(PROD_ID, 0x4015));
+    script.extend(read(SENS_AVG, 0x0402));
+    let delay = CheckedDelay::new(&vec![D::delay_us(75); 6]);
+    let dev = Adis16405::new(Mock::new(&script), delay, Timing::default())
+        .verify()
+        .map_err(|(_, e)| e)
+        .unwrap();
+    assert_eq!(dev.stall_us(), 75);
+    assert_eq!(dev.max_sclk_hz(), 300_000);
+    let (mut spi, mut delay) = dev.release();
+    spi.done();
+    delay.done();
 }

@@ -158,7 +158,7 @@ fn register_reads_send_zeros_and_stall_by_sample_mode() {
         v
     };
     let mut script = Vec::new();
-    for (addr, value) in [(0x56u8, 0x4015u16), (0x38, 0x0402)] {
+    for (addr, value) in [(0x36u8, 0x0001u16), (0x56, 0x4015), (0x38, 0x0402)] {
         script.extend(frame(vec![addr, 0x00], None));
         script.extend(frame(vec![0x00, 0x00], Some(value.to_be_bytes().to_vec())));
     }
@@ -166,8 +166,10 @@ fn register_reads_send_zeros_and_stall_by_sample_mode() {
     script.extend(frame(vec![0x80 | 0x37, 0x00], None));
     script.extend(frame(vec![0x3C, 0x00], None));
     script.extend(frame(vec![0x00, 0x00], Some(vec![0x00, 0x00])));
-    // Two reads and the SMPL_PRD write's two frames in normal mode, then the read.
-    let mut delays: Vec<D> = (0..6).map(|_| D::delay_us(50)).collect();
+    // SMPL_PRD read with the longest stall (mode not yet known), two reads and the
+    // SMPL_PRD write's two frames in normal mode, then the read.
+    let mut delays: Vec<D> = vec![D::delay_us(75); 2];
+    delays.extend((0..6).map(|_| D::delay_us(50)));
     delays.extend((0..2).map(|_| D::delay_us(75)));
     let mut dev = Adis16405::new(
         Mock::new(&script),

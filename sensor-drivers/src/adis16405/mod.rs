@@ -93,27 +93,33 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Unverified> {
         }
     }
 
-    /// Check PROD_ID and read the gyro range from SENS_AVG.
+    /// Find the sample mode the device is in, check PROD_ID and read the gyro range
+    /// from SENS_AVG. The registers survive an MCU reset (only RST or power clears
+    /// them), so a device found after a warm reset may still be in low-power mode
+    /// (SMPL_PRD[7:0] > 0x08: the longer stall). SMPL_PRD is therefore read first,
+    /// with the longest stall either mode needs ([`Timing::low_power_stall_us`]), and
+    /// every access after it uses the stall of the mode found.
     #[allow(clippy::type_complexity, clippy::result_large_err)]
     pub fn verify(mut self) -> Result<Adis16405<SPI, D, Ready>, (Self, Error<SPI::Error>)> {
-        let id = match read_reg(
-            &mut self.spi,
-            &mut self.delay,
-            self.timing.stall_us,
-            register::PROD_ID,
-        ) {
+        let longest = self.timing.low_power_stall_us.max(self.timing.stall_us);
+        let period = match read_reg(&mut self.spi, &mut self.delay, longest, register::SMPL_PRD) {
+            Ok(v) => v,
+            Err(e) => return Err((self, e)),
+        };
+        let low_power = (period & 0xFF) > 0x08;
+        let stall = if low_power {
+            self.timing.low_power_stall_us
+        } else {
+            self.timing.stall_us
+        };
+        let id = match read_reg(&mut self.spi, &mut self.delay, stall, register::PROD_ID) {
             Ok(id) => id,
             Err(e) => return Err((self, e)),
         };
         if id != register::PRODUCT_ID_16405 {
             return Err((self, Error::WrongProductId { id }));
         }
-        let avg = match read_reg(
-            &mut self.spi,
-            &mut self.delay,
-            self.timing.stall_us,
-            register::SENS_AVG,
-        ) {
+        let avg = match read_reg(&mut self.spi, &mut self.delay, stall, register::SENS_AVG) {
             Ok(v) => v,
             Err(e) => return Err((self, e)),
         };
@@ -127,7 +133,7 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Unverified> {
             range,
             gyro_cal: self.gyro_cal,
             mag_cal: self.mag_cal,
-            low_power: false,
+            low_power,
             _mode: PhantomData,
         })
     }

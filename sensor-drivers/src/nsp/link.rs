@@ -115,9 +115,45 @@ where
             .map_err(|_| Error::RequestTooLong)?;
         self.drain()?;
         self.decoder.reset();
-        self.uart.write_all(&tx[..n]).map_err(Error::Io)?;
+        self.send(&tx[..n])?;
         self.uart.flush().map_err(Error::Io)?;
         self.receive(dest, cmd)
+    }
+
+    /// Write the whole request. A transmitter that takes nothing (`Ok(0)`, which some
+    /// HALs return while their data register is full) is polled again after a pause
+    /// until the reply time-out has passed with no progress: [`Error::Timeout`]. Never
+    /// `write_all`, whose embedded-io 0.6 default panics on `Ok(0)`.
+    fn send(&mut self, mut bytes: &[u8]) -> Result<(), Error<U::Error>> {
+        // The clock is read only once the transmitter pushes back.
+        let mut deadline = None;
+        while !bytes.is_empty() {
+            match self.uart.write(bytes).map_err(Error::Io)? {
+                0 => {
+                    let d = match deadline {
+                        Some(d) => d,
+                        None => *deadline.insert(self.deadline()),
+                    };
+                    if self.clock.now_us() >= d {
+                        return Err(Error::Timeout);
+                    }
+                    let step = self.cfg.poll_interval_us.max(1);
+                    self.delay.delay_us(step);
+                    self.clock.paused(step);
+                }
+                k => {
+                    bytes = bytes.get(k..).unwrap_or(&[]);
+                    deadline = None;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn deadline(&mut self) -> u64 {
+        self.clock
+            .now_us()
+            .saturating_add(u64::from(self.cfg.reply_timeout_us))
     }
 
     /// Throw away whatever is already waiting (at most one buffer's worth per call, so
@@ -134,10 +170,7 @@ where
     }
 
     fn receive(&mut self, dest: u8, cmd: Command) -> Result<Reply, Error<U::Error>> {
-        let deadline = self
-            .clock
-            .now_us()
-            .saturating_add(u64::from(self.cfg.reply_timeout_us));
+        let deadline = self.deadline();
         let mut skipped: Option<Error<U::Error>> = None;
         let mut read = 0usize;
         let mut chunk = [0u8; 32];
