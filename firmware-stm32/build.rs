@@ -1,7 +1,8 @@
-//! Link arguments for the bare-metal build; nothing for the host build. The flight
-//! binary puts its stack in CCM RAM and links defmt (the PIL binary links defmt, stack
-//! in SRAM); the fixed-input example keeps the
-//! default stack in SRAM (it runs under QEMU) and prints over semihosting.
+//! Link arguments for the bare-metal build; nothing for the host build. Every image
+//! keeps cortex-m-rt's stack at the top of SRAM (`_stack_start`) down to the end of
+//! the statics (`_stack_end`): QEMU's STM32F405 has no core-coupled RAM, and the
+//! flight image must boot there. The binaries link defmt; the fixed-input example
+//! prints over semihosting.
 
 use std::{env, fs, path::PathBuf};
 
@@ -45,7 +46,6 @@ fn noise_constants(out: &std::path::Path) {
 
 fn main() {
     println!("cargo:rerun-if-changed=memory.x");
-    println!("cargo:rerun-if-changed=stack_ccm.x");
     println!("cargo:rerun-if-changed=build.rs");
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     noise_constants(&out);
@@ -53,12 +53,8 @@ fn main() {
         return;
     }
     fs::copy("memory.x", out.join("memory.x")).expect("memory.x is readable");
-    fs::copy("stack_ccm.x", out.join("stack_ccm.x")).expect("stack_ccm.x is readable");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rustc-link-arg-bins=-Tlink.x");
-    // The flight binary only: QEMU's netduinoplus2 has no CCM RAM, so the
-    // processor-in-the-loop build keeps its stack in SRAM.
-    println!("cargo:rustc-link-arg-bin=firmware-stm32=-Tstack_ccm.x");
     println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
     println!("cargo:rustc-link-arg-examples=-Tlink.x");
 }

@@ -9,6 +9,9 @@ use flight::ports::AdisSetup;
 use flight::refs::field::FieldModel;
 use flight::refs::service::ServiceConfig;
 use sensor_drivers::adis16405::{Calibration, DataReadyPin, GyroRange, TimeBase};
+use sensor_drivers::nsp::LinkConfig;
+use sensor_drivers::ss411::Ss411Config;
+use sensor_drivers::star_tracker::StarTrackerConfig;
 
 use crate::board;
 
@@ -104,5 +107,41 @@ pub fn adis_setup() -> AdisSetup {
         self_test: true,
         sample_period: Some((TimeBase::Short, 81)),
         data_ready: Some((DataReadyPin::Dio1, false)),
+    }
+}
+
+/// The NSP exchanges' time-outs, sized so the longest tick stays well inside the
+/// watchdog's shortest period (README, "Timing budget"): an SS-411 request and its
+/// reply are under 40 bytes (3.5 ms at 115 200 baud), so 10 ms; a star-tracker reply
+/// is up to 272 bytes (24 ms), so 40 ms.
+const SUN_REPLY_TIMEOUT_US: u32 = 10_000;
+const STAR_REPLY_TIMEOUT_US: u32 = 40_000;
+
+/// An SS-411 at `address`: its measurement given 50 ms (the sensor measures at 5 Hz,
+/// 200 ms a period; its own measurement time is not published, *uncertain*), status
+/// polled every 10 ms.
+#[must_use]
+pub fn sun_config(address: u8) -> Ss411Config {
+    Ss411Config {
+        address,
+        link: LinkConfig {
+            reply_timeout_us: SUN_REPLY_TIMEOUT_US,
+            ..LinkConfig::default()
+        },
+        measurement_timeout_us: 50_000,
+        status_poll_us: 10_000,
+        ..Ss411Config::default()
+    }
+}
+
+/// The star tracker at its default address, 40 ms for its reply.
+#[must_use]
+pub fn star_config() -> StarTrackerConfig {
+    StarTrackerConfig {
+        link: LinkConfig {
+            reply_timeout_us: STAR_REPLY_TIMEOUT_US,
+            ..LinkConfig::default()
+        },
+        ..StarTrackerConfig::default()
     }
 }

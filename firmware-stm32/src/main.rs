@@ -3,16 +3,27 @@
 //!
 //! | priority | task | does |
 //! |---|---|---|
+//! | — | NMI | the clock security system saw the crystal stop: PLL again from the internal oscillator (`clocks`) |
 //! | 3 | `USART1/2/3` receive interrupts | move each received byte into its ring (`sensor_drivers::uart`), count overruns |
 //! | 2 | `EXTI0`, the ADIS16405 data-ready line | stamp the sample with TIM2 board time and hand it to the tick |
-//! | 0 | `idle`: the tick | GPS and command bytes into the application, `FlightApp::tick` (IMU burst, propagation, NSP polls, fusion, telemetry), watchdog |
+//! | 2 | `SysTick`, 1 kHz | when no data-ready edge has come for [`board::FALLBACK_AFTER_US`], raise a tick every 50 ms of TIM2 board time, without the IMU |
+//! | 0 | `idle`: the tick | GPS bring-up, GPS and command bytes into the application, `FlightApp::tick` (IMU burst, propagation, NSP polls, fusion, telemetry), watchdog |
+//!
+//! The boot, in order (README, "Bench bring-up"): the RS-485 driver enable low and the
+//! IMU chip select high before anything else, the IMU held in reset, the watchdog
+//! started; the backup domain opened with the erratum's barrier and read back; the
+//! clock tree with a time-out on every ready flag and a fallback to the internal
+//! oscillator (`clocks`); the IMU released from reset and given its start-up time with
+//! the watchdog fed; then the peripherals. Every transmitter reaches the application
+//! through `sensor_drivers::paced_tx::PacedTx`, never as the HAL's `Tx`, whose
+//! `write` returns `Ok(0)` while its data register is full.
 //!
 //! RTIC rather than embassy: the drivers are blocking embedded-hal 1.0 / embedded-io
 //! 0.6 code, which RTIC's hardware tasks run as they are, and the priorities above are
 //! interrupt priorities with no executor between them; embassy-stm32 0.6 would need
 //! async drivers on embedded-io 0.7. The tick runs in `idle` so the application and its
-//! filter live on the stack, which `memory.x` puts in the core-coupled RAM (no DMA
-//! there, and none is needed).
+//! filter live on the stack, in SRAM like every other host of the image has it (QEMU's
+//! STM32F405 has no core-coupled RAM; the measured stack is in BENCHMARKS.md).
 //!
 //! The reset cause and the last panic's location (kept in the RTC backup registers,
 //! `persist.rs`) go into every status packet.
@@ -37,11 +48,25 @@ fn main() {
 }
 
 #[cfg(target_os = "none")]
+mod clocks;
+#[cfg(target_os = "none")]
 mod config;
+#[cfg(target_os = "none")]
+mod gps_port;
 #[cfg(target_os = "none")]
 mod persist;
 #[cfg(target_os = "none")]
 mod rx;
+
+/// The clock security system's NMI: the crystal stopped (`clocks::on_clock_failure`).
+/// cortex-m-rt requires an NMI handler to be declared `unsafe fn`; its body does
+/// nothing unsafe.
+#[cfg(target_os = "none")]
+#[allow(unsafe_code)]
+#[cortex_m_rt::exception]
+unsafe fn NonMaskableInt() {
+    clocks::on_clock_failure();
+}
 
 #[cfg(target_os = "none")]
 #[rtic::app(device = stm32f4xx_hal::pac, peripherals = true)]
@@ -49,54 +74,114 @@ mod app {
     use core::cell::RefCell;
 
     use defmt_rtt as _;
+    use embedded_hal::delay::DelayNs;
     use embedded_hal_bus::spi::ExclusiveDevice;
     use flight::app::{BoardInfo, FlightApp, Hardware};
+    use flight::gps_setup::FACTORY_BAUD;
     use flight::ports::AdisImu;
     use heapless::spsc::{Consumer, Queue};
     use sensor_drivers::adis16405::Timing;
-    use sensor_drivers::ss411::{Ss411, Ss411Config};
-    use sensor_drivers::star_tracker::{StarTracker, StarTrackerConfig};
+    use sensor_drivers::paced_tx::{PacedTx, TxConfig};
+    use sensor_drivers::ss411::Ss411;
+    use sensor_drivers::star_tracker::StarTracker;
     use sensor_drivers::uart::{RingUart, Rs485Tx, RxCounters, RxFeeder, SharedUart};
-    use stm32f4xx_hal::gpio::{Edge, Input, Output, PA1, PB0, PB1, PB12, PinState};
+    use stm32f4xx_hal::gpio::{Edge, Input, Output, PA1, PB0, PB12, PinState};
     use stm32f4xx_hal::pac;
     use stm32f4xx_hal::prelude::*;
-    use stm32f4xx_hal::rcc::Config;
-    use stm32f4xx_hal::serial::{self, Rx, Serial, Tx};
+    use stm32f4xx_hal::rcc::Rcc;
+    use stm32f4xx_hal::serial::{Rx, Serial, Tx};
     use stm32f4xx_hal::spi::{Mode, Phase, Polarity, Spi};
     use stm32f4xx_hal::timer::CounterUs;
     use stm32f4xx_hal::watchdog::IndependentWatchdog;
 
     use crate::board::{self, BoardTime, CycleClock, CycleDelay};
+    use crate::gps_port::{BoardGps, uart_config};
 
     type ImuSpi = ExclusiveDevice<Spi<pac::SPI2>, PB12<Output>, CycleDelay>;
-    type NspUart = RingUart<'static, Rs485Tx<Tx<pac::USART2>, PA1<Output>>>;
+    type Paced<U> = PacedTx<Tx<U>, CycleDelay, CycleClock>;
+    type NspUart = RingUart<'static, Rs485Tx<Paced<pac::USART2>, PA1<Output>>>;
+
+    /// What started a tick.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum TickSource {
+        /// The IMU's data-ready edge: a sample to read.
+        DataReady,
+        /// The board's timer: no edge came for [`board::FALLBACK_AFTER_US`].
+        Timer,
+    }
 
     #[shared]
     struct Shared {
-        /// TIM2 count of the last data-ready edge not yet taken by the tick.
-        tick: Option<u32>,
+        /// TIM2 count of the tick not yet taken, and what raised it.
+        tick: Option<(u32, TickSource)>,
         /// Data-ready edges that came before the tick had taken the previous one.
         missed: u32,
+        /// Board time (TIM2, 1 MHz), read by both tick sources and the tick's timing.
+        timer: CounterUs<pac::TIM2>,
+        /// TIM2 count of the last data-ready edge.
+        #[lock_free]
+        last_edge: Option<u32>,
+        /// TIM2 count at which the next fallback tick is due.
+        #[lock_free]
+        fallback_due: u32,
+        /// USART3's receive half, which a GPS baud change rebuilds.
+        gps_rx: Option<Rx<pac::USART3>>,
     }
 
     #[local]
     struct Local {
         drdy: PB0<Input>,
-        timer: CounterUs<pac::TIM2>,
         nsp_rx: Rx<pac::USART2>,
         nsp_feed: RxFeeder<'static>,
-        gps_rx: Rx<pac::USART3>,
         gps_feed: RxFeeder<'static>,
         tc_rx: Rx<pac::USART1>,
         tc_feed: RxFeeder<'static>,
         imu_spi: ImuSpi,
-        imu_reset: PB1<Output>,
         nsp: NspUart,
         gps: Consumer<'static, u8>,
+        gps_tx: Option<Tx<pac::USART3>>,
         tc: Consumer<'static, u8>,
-        tm: Tx<pac::USART1>,
+        tm: Paced<pac::USART1>,
         watchdog: IndependentWatchdog,
         board_info: BoardInfo,
+        rcc: Rcc,
+    }
+
+    /// RCC_CSR's reset flags as the status packet's bits, then cleared.
+    fn reset_cause(rcc: &pac::RCC) -> u8 {
+        let csr = rcc.csr().read();
+        let cause = [
+            csr.wdgrstf().bit_is_set(),
+            csr.sftrstf().bit_is_set(),
+            csr.porrstf().bit_is_set(),
+            csr.padrstf().bit_is_set(),
+            csr.borrstf().bit_is_set(),
+            csr.lpwrrstf().bit_is_set(),
+            csr.wwdgrstf().bit_is_set(),
+        ]
+        .iter()
+        .enumerate()
+        .fold(0u8, |m, (i, &b)| m | (u8::from(b) << i));
+        rcc.csr().modify(|_, w| w.rmvf().set_bit());
+        cause
+    }
+
+    /// The brown-out reset level the option bytes set (FLASH_OPTCR.BOR_LEV, bits 3:2;
+    /// RM0090 §3.9.10: 00 level 3, 01 level 2, 10 level 1, 11 off, the factory value)
+    /// as the status packet's 0 (off) to 3.
+    fn bor_level(flash: &pac::FLASH) -> u8 {
+        3 - ((flash.optcr().read().bits() >> 2) & 0b11) as u8
+    }
+
+    /// Wait `ms` with the watchdog fed every 50 ms.
+    fn wait_fed(ms: u32, watchdog: &mut IndependentWatchdog) {
+        let mut left = ms;
+        while left > 0 {
+            let step = left.min(50);
+            CycleDelay.delay_ms(step);
+            watchdog.feed();
+            left -= step;
+        }
     }
 
     #[init(local = [
@@ -110,48 +195,48 @@ mod app {
     fn init(ctx: init::Context) -> (Shared, Local) {
         let dp = ctx.device;
         let mut core = ctx.core;
-        // Why the last reset happened (RCC_CSR), then clear the flags.
-        let csr = dp.RCC.csr().read();
-        let reset_cause = [
-            csr.wdgrstf().bit_is_set(),
-            csr.sftrstf().bit_is_set(),
-            csr.porrstf().bit_is_set(),
-            csr.padrstf().bit_is_set(),
-            csr.borrstf().bit_is_set(),
-            csr.lpwrrstf().bit_is_set(),
-            csr.wwdgrstf().bit_is_set(),
-        ]
-        .iter()
-        .enumerate()
-        .fold(0u8, |m, (i, &b)| m | (u8::from(b) << i));
-        dp.RCC.csr().modify(|_, w| w.rmvf().set_bit());
-        // The backup registers: PWR clock on, backup-domain writes allowed.
-        dp.RCC.apb1enr().modify(|_, w| w.pwren().set_bit());
-        dp.PWR.cr().modify(|_, w| w.dbp().set_bit());
+        let reset_cause = reset_cause(&dp.RCC);
+
+        // First: the bus-facing pins to their safe levels (board pull resistors hold
+        // them until here), the IMU into reset, the watchdog running.
+        let mut rcc = dp.RCC.constrain();
+        let gpioa = dp.GPIOA.split(&mut rcc);
+        let gpiob = dp.GPIOB.split(&mut rcc);
+        let de = gpioa.pa1.into_push_pull_output_in_state(PinState::Low);
+        let cs = gpiob.pb12.into_push_pull_output_in_state(PinState::High);
+        let mut imu_reset = gpiob.pb1.into_push_pull_output_in_state(PinState::Low);
+        #[cfg(debug_assertions)]
+        dp.DBGMCU
+            .apb1_fz()
+            .modify(|_, w| w.dbg_iwdg_stop().set_bit());
+        let mut watchdog = IndependentWatchdog::new(dp.IWDG);
+        watchdog.start(board::WATCHDOG_MS.millis());
+
+        let backup_ok = crate::persist::open_backup_domain(&rcc, &dp.PWR);
         let (boots, panic_line, panic_file) = crate::persist::boot(dp.RTC);
+        let (mut rcc, clock) = crate::clocks::start(rcc);
+        core.DCB.enable_trace();
+        core.DWT.enable_cycle_counter();
+        // Keep the debug port (RTT, probe-rs) alive while `idle` sleeps in `wfi`.
+        dp.DBGMCU.cr().modify(|_, w| w.dbg_sleep().set_bit());
         let board_info = BoardInfo {
             reset_cause,
             boots,
             panic_line,
             panic_file,
+            clock_source: clock as u8,
+            bor_level: bor_level(&dp.FLASH),
+            flags: u8::from(!backup_ok),
+            worst_tick_us: 0,
         };
-        defmt::info!("boot {}: {}", boots, board_info);
-        let mut rcc = dp.RCC.freeze(
-            Config::hse(board::HSE_HZ.Hz())
-                .sysclk(board::SYSCLK_HZ.Hz())
-                .pclk1(42.MHz())
-                .pclk2(84.MHz()),
-        );
-        core.DCB.enable_trace();
-        core.DWT.enable_cycle_counter();
-        // Keep the debug port (RTT, probe-rs) alive while `idle` sleeps in `wfi`.
-        dp.DBGMCU.cr().modify(|_, w| w.dbg_sleep().set_bit());
-        let mut syscfg = dp.SYSCFG.constrain(&mut rcc);
-        let mut exti = dp.EXTI;
-        let gpioa = dp.GPIOA.split(&mut rcc);
-        let gpiob = dp.GPIOB.split(&mut rcc);
+        defmt::info!("boot {}: {}, clock {}", boots, board_info, clock);
 
-        // ADIS16405: SPI2 mode 3, CS, reset held high, data ready on EXTI0.
+        // The IMU out of reset, then its start-up time before any SPI access.
+        CycleDelay.delay_ms(board::IMU_RESET_PULSE_MS);
+        imu_reset.set_high();
+        wait_fed(board::IMU_STARTUP_MS, &mut watchdog);
+
+        // ADIS16405: SPI2 mode 3, data ready on EXTI0.
         let spi = Spi::new(
             dp.SPI2,
             (Some(gpiob.pb13), Some(gpiob.pb14), Some(gpiob.pb15)),
@@ -162,25 +247,38 @@ mod app {
             board::IMU_SPI_HZ.Hz(),
             &mut rcc,
         );
-        let cs = gpiob.pb12.into_push_pull_output_in_state(PinState::High);
         let imu_spi = match ExclusiveDevice::new(spi, cs, CycleDelay) {
             Ok(d) => d,
             Err(e) => match e {},
         };
-        let imu_reset = gpiob.pb1.into_push_pull_output_in_state(PinState::High);
+        let mut syscfg = dp.SYSCFG.constrain(&mut rcc);
+        let mut exti = dp.EXTI;
         let mut drdy = gpiob.pb0.into_pull_up_input();
         drdy.make_interrupt_source(&mut syscfg);
         drdy.trigger_on_edge(&mut exti, Edge::Falling);
         drdy.enable_interrupt(&mut exti);
 
-        // Board time: TIM2 free-running at 1 MHz over its whole 32 bits.
+        // Board time: TIM2 free-running at 1 MHz over its whole 32 bits. SysTick wakes
+        // the fallback tick's check every millisecond; the tick itself keeps to TIM2
+        // (a periodic timer interrupt is not enough: QEMU 7.2's STM32 timers do not
+        // repeat at their period, README "The flight image under QEMU").
         let mut timer = dp.TIM2.counter_us(&mut rcc);
         if timer.start(u32::MAX.micros()).is_err() {
             defmt::error!("TIM2 did not start");
         }
+        let mut syst = core.SYST;
+        syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
+        syst.set_reload(
+            (board::core_hz() / 1_000)
+                .saturating_sub(1)
+                .clamp(1, 0xFF_FFFF),
+        );
+        syst.clear_current();
+        syst.enable_interrupt();
+        syst.enable_counter();
 
-        // The three UARTs, receive interrupts on.
-        let uart_config = |baud: u32| serial::config::Config::default().baudrate(baud.bps());
+        // The three UARTs, receive interrupts on; the GPS's at the receiver's factory
+        // baud until the bring-up moves it.
         let (nsp_tx, mut nsp_rx) = Serial::new(
             dp.USART2,
             (gpioa.pa2, gpioa.pa3),
@@ -189,10 +287,10 @@ mod app {
         )
         .unwrap_or_else(|_| panic!("USART2 configuration"))
         .split();
-        let (_gps_tx, mut gps_rx) = Serial::new(
+        let (gps_tx, mut gps_rx) = Serial::new(
             dp.USART3,
             (gpiob.pb10, gpiob.pb11),
-            uart_config(board::GPS_BAUD),
+            uart_config(FACTORY_BAUD),
             &mut rcc,
         )
         .unwrap_or_else(|_| panic!("USART3 configuration"))
@@ -209,40 +307,48 @@ mod app {
         gps_rx.listen();
         tc_rx.listen();
 
-        let de = gpioa.pa1.into_push_pull_output_in_state(PinState::Low);
         let nsp_counts: &'static RxCounters = ctx.local.nsp_counts;
         let gps_counts: &'static RxCounters = ctx.local.gps_counts;
         let tc_counts: &'static RxCounters = ctx.local.tc_counts;
         let (nsp_p, nsp_c) = ctx.local.nsp_q.split();
         let (gps_p, gps_c) = ctx.local.gps_q.split();
         let (tc_p, tc_c) = ctx.local.tc_q.split();
-        let nsp = RingUart::new(nsp_c, Rs485Tx::new(nsp_tx, de), nsp_counts);
-
-        let mut watchdog = IndependentWatchdog::new(dp.IWDG);
-        watchdog.start(board::WATCHDOG_MS.millis());
+        let paced = |baud: u32| (CycleDelay, CycleClock::default(), TxConfig::for_baud(baud));
+        let (d, c, t) = paced(board::NSP_BAUD);
+        let nsp = RingUart::new(
+            nsp_c,
+            Rs485Tx::new(PacedTx::new(nsp_tx, d, c, t), de),
+            nsp_counts,
+        );
+        let (d, c, t) = paced(board::TM_BAUD);
+        let tm = PacedTx::new(tm, d, c, t);
+        watchdog.feed();
         defmt::info!("board up: {} Hz tick", board::TICK_HZ);
         (
             Shared {
                 tick: None,
                 missed: 0,
+                timer,
+                last_edge: None,
+                fallback_due: 0,
+                gps_rx: Some(gps_rx),
             },
             Local {
                 drdy,
-                timer,
                 nsp_rx,
                 nsp_feed: RxFeeder::new(nsp_p, nsp_counts),
-                gps_rx,
                 gps_feed: RxFeeder::new(gps_p, gps_counts),
                 tc_rx,
                 tc_feed: RxFeeder::new(tc_p, tc_counts),
                 imu_spi,
-                imu_reset,
                 nsp,
                 gps: gps_c,
+                gps_tx: Some(gps_tx),
                 tc: tc_c,
                 tm,
                 watchdog,
                 board_info,
+                rcc,
             },
         )
     }
@@ -252,9 +358,14 @@ mod app {
         crate::rx::take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
     }
 
-    #[task(binds = USART3, priority = 3, local = [gps_rx, gps_feed])]
-    fn gps_rx(ctx: gps_rx::Context) {
-        crate::rx::take_bytes(ctx.local.gps_rx, ctx.local.gps_feed);
+    #[task(binds = USART3, priority = 3, local = [gps_feed], shared = [gps_rx])]
+    fn gps_rx(mut ctx: gps_rx::Context) {
+        let feed = ctx.local.gps_feed;
+        ctx.shared.gps_rx.lock(|rx| {
+            if let Some(rx) = rx.as_mut() {
+                crate::rx::take_bytes(rx, feed);
+            }
+        });
     }
 
     #[task(binds = USART1, priority = 3, local = [tc_rx, tc_feed])]
@@ -262,22 +373,55 @@ mod app {
         crate::rx::take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
     }
 
-    #[task(binds = EXTI0, priority = 2, local = [drdy, timer], shared = [tick, missed])]
+    #[task(binds = EXTI0, priority = 2, local = [drdy], shared = [tick, missed, timer, last_edge])]
     fn data_ready(mut ctx: data_ready::Context) {
         ctx.local.drdy.clear_interrupt_pending_bit();
-        let count = ctx.local.timer.now().ticks();
-        let late = ctx.shared.tick.lock(|t| t.replace(count).is_some());
+        let count = ctx.shared.timer.lock(|t| t.now().ticks());
+        *ctx.shared.last_edge = Some(count);
+        let late = ctx
+            .shared
+            .tick
+            .lock(|t| t.replace((count, TickSource::DataReady)).is_some());
         if late {
             ctx.shared.missed.lock(|m| *m = m.wrapping_add(1));
         }
     }
 
+    /// The fallback tick: with no data-ready edge for [`board::FALLBACK_AFTER_US`]
+    /// (IMU absent or in reset, DIO1 broken), a tick every 50 ms of board time, so
+    /// housekeeping, telemetry, the GPS bring-up and the watchdog go on.
+    #[task(binds = SysTick, priority = 2, shared = [tick, timer, last_edge, fallback_due])]
+    fn fallback_tick(mut ctx: fallback_tick::Context) {
+        let now = ctx.shared.timer.lock(|t| t.now().ticks());
+        let quiet = ctx
+            .shared
+            .last_edge
+            .is_none_or(|t| now.wrapping_sub(t) > board::FALLBACK_AFTER_US);
+        let period = 1_000_000 / u32::from(board::TICK_HZ);
+        let due = *ctx.shared.fallback_due;
+        // Signed distance on the wrapping 32-bit count.
+        let late = now.wrapping_sub(due) as i32;
+        if !quiet || late < 0 {
+            return;
+        }
+        // On the 50 ms grid, unless the grid fell behind by more than a period.
+        *ctx.shared.fallback_due = if late as u32 > period {
+            now.wrapping_add(period)
+        } else {
+            due.wrapping_add(period)
+        };
+        ctx.shared.tick.lock(|t| {
+            if t.is_none() {
+                *t = Some((now, TickSource::Timer));
+            }
+        });
+    }
+
     #[idle(
-        local = [imu_spi, imu_reset, nsp, gps, tc, tm, watchdog, board_info],
-        shared = [tick, missed]
+        local = [imu_spi, nsp, gps, gps_tx, tc, tm, watchdog, board_info, rcc],
+        shared = [tick, missed, gps_rx, timer]
     )]
     fn idle(mut ctx: idle::Context) -> ! {
-        let _ = ctx.local.imu_reset;
         let bus = RefCell::new(ctx.local.nsp);
         let mut hw = Hardware {
             imu: AdisImu::new(
@@ -290,25 +434,19 @@ mod app {
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                Ss411Config {
-                    address: 0x39,
-                    ..Ss411Config::default()
-                },
+                crate::config::sun_config(0x39),
             ),
             sun2: Ss411::with_clock(
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                Ss411Config {
-                    address: 0x3A,
-                    ..Ss411Config::default()
-                },
+                crate::config::sun_config(0x3A),
             ),
             star: StarTracker::with_clock(
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                StarTrackerConfig::default(),
+                crate::config::star_config(),
             ),
         };
         let mut app: FlightApp<32> = match FlightApp::new(crate::config::app_config()) {
@@ -318,12 +456,18 @@ mod app {
                 defmt::Debug2Format(&e)
             ),
         };
-        app.set_board_info(*ctx.local.board_info);
+        let mut info = *ctx.local.board_info;
+        app.set_board_info(info);
+        let Some(gps_tx) = ctx.local.gps_tx.take() else {
+            panic!("USART3 transmitter taken twice")
+        };
+        let mut gps = BoardGps::new(gps_tx, ctx.shared.gps_rx, ctx.local.rcc, FACTORY_BAUD);
         let mut time = BoardTime::default();
         let mut chunk = [0u8; 64];
         let mut ticks: u32 = 0;
+        let mut worst_us: u32 = 0;
         loop {
-            let Some(count) = ctx.shared.tick.lock(Option::take) else {
+            let Some((count, source)) = ctx.shared.tick.lock(Option::take) else {
                 // Sleep until the next interrupt. The flag is checked again with
                 // interrupts masked: an edge between the check and `wfi` stays pending
                 // and wakes the core at once (the handler runs when the mask lifts).
@@ -335,6 +479,8 @@ mod app {
                 continue;
             };
             let now = time.extend(count);
+            let start = cortex_m::peripheral::DWT::cycle_count();
+            app.gps_link(now, &mut gps);
             loop {
                 let n = crate::rx::dequeue_into(ctx.local.gps, &mut chunk);
                 if n == 0 {
@@ -349,20 +495,31 @@ mod app {
                 }
                 app.uplink_rx(now, &chunk[..n], ctx.local.tm);
             }
-            let start = cortex_m::peripheral::DWT::cycle_count();
-            app.tick(now, &mut hw, ctx.local.tm);
-            app.set_last_tick_cycles(cortex_m::peripheral::DWT::cycle_count().wrapping_sub(start));
-            // Alive: data-ready interrupts arrive and the tick completes.
+            match source {
+                TickSource::DataReady => app.tick(now, &mut hw, ctx.local.tm),
+                TickSource::Timer => app.tick_without_imu(now, &mut hw, ctx.local.tm),
+            };
+            let cycles = cortex_m::peripheral::DWT::cycle_count().wrapping_sub(start);
+            app.set_last_tick_cycles(cycles);
+            // TIM2 µs from the tick's own time stamp to now: the wait before the tick
+            // started is counted too, as the watchdog counts it.
+            let end = ctx.shared.timer.lock(|t| t.now().ticks());
+            worst_us = worst_us.max(end.wrapping_sub(count));
+            info.worst_tick_us = worst_us;
+            info.clock_source = crate::clocks::source_code();
+            info.flags = (info.flags & 1) | (u8::from(source == TickSource::Timer) << 1);
+            app.set_board_info(info);
+            // Alive: ticks arrive and complete.
             ctx.local.watchdog.feed();
             ticks = ticks.wrapping_add(1);
             if ticks.is_multiple_of(u32::from(board::TICK_HZ)) {
                 let missed = ctx.shared.missed.lock(|m| *m);
                 defmt::info!(
-                    "t {} µs: {}, missed data-ready {}, last tick {} cycles",
+                    "t {} µs: {}, missed data-ready {}, worst tick {} µs",
                     now,
                     app.status(),
                     missed,
-                    cortex_m::peripheral::DWT::cycle_count().wrapping_sub(start)
+                    info.worst_tick_us
                 );
             }
         }

@@ -8,6 +8,7 @@
 //! | BKP1R | the panic's line |
 //! | BKP2R | FNV-1a hash of the panic's file path |
 //! | BKP3R | boots |
+//! | BKP4R | the clock bring-up's step ([`ClockStep`]): a boot that finds a step it did not finish skips it |
 //!
 //! The panic handler here takes panic-probe's place: it records the location, prints
 //! the message over defmt and stops on `udf` as panic-probe does, so a debugger sees
@@ -20,6 +21,55 @@ use stm32f4xx_hal::pac;
 
 const MAGIC: u32 = 0x5AFE_0001;
 
+/// Where the clock bring-up got to (`clocks`), kept in BKP4R across resets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClockStep {
+    /// Nothing recorded, or the last bring-up finished.
+    Done,
+    /// Setting up the crystal and PLL (a reset now means it hung there).
+    TryingHse,
+    /// Setting up the PLL on the HSI.
+    TryingHsiPll,
+    /// The clock security system saw the crystal fail.
+    CrystalFailed,
+}
+
+impl ClockStep {
+    const fn code(self) -> u32 {
+        match self {
+            ClockStep::Done => 0,
+            ClockStep::TryingHse => 0xC10C_0001,
+            ClockStep::TryingHsiPll => 0xC10C_0002,
+            ClockStep::CrystalFailed => 0xC10C_0003,
+        }
+    }
+}
+
+/// The step recorded by the last boot (or the NMI).
+pub fn clock_step() -> ClockStep {
+    let code = with_rtc(|rtc| rtc.bkpr(4).read().bkp().bits()).unwrap_or(0);
+    [
+        ClockStep::TryingHse,
+        ClockStep::TryingHsiPll,
+        ClockStep::CrystalFailed,
+    ]
+    .into_iter()
+    .find(|s| s.code() == code)
+    .unwrap_or(ClockStep::Done)
+}
+
+/// Record a step.
+pub fn set_clock_step(step: ClockStep) {
+    let _ = with_rtc(|rtc| rtc.bkpr(4).write(|w| w.bkp().set(step.code())));
+}
+
+fn with_rtc<R>(f: impl FnOnce(&pac::RTC) -> R) -> Option<R> {
+    cortex_m::interrupt::free(|cs| {
+        let cell = RTC.borrow(cs).try_borrow().ok()?;
+        cell.as_ref().map(f)
+    })
+}
+
 /// The RTC, for the panic handler once `boot` has run.
 static RTC: Mutex<RefCell<Option<pac::RTC>>> = Mutex::new(RefCell::new(None));
 
@@ -30,8 +80,24 @@ fn fnv1a(s: &str) -> u32 {
     })
 }
 
-/// Read and clear the panic record and count this boot (the caller has enabled the
-/// PWR clock and backup-domain writes). Returns (boots, panic line, panic file hash).
+/// Open the backup domain for writes: the PWR clock on, then DBP. Erratum 2.1.13 of
+/// the STM32F40x/41x errata sheet (ES0182): a write to a peripheral right after its
+/// clock is enabled may be lost, so the enable is read back and a DSB completes it
+/// before PWR is touched (as stm32f4xx-hal does before its own PWR writes). VOS is
+/// written as Scale 1 with DBP, so a `modify` can never leave the regulator in Scale 2
+/// (at most 144 MHz) under a 168 MHz core. Whether DBP reads back set.
+pub fn open_backup_domain(rcc: &pac::RCC, pwr: &pac::PWR) -> bool {
+    rcc.apb1enr().modify(|_, w| w.pwren().set_bit());
+    let _ = rcc.apb1enr().read().pwren().bit_is_set();
+    cortex_m::asm::dsb();
+    pwr.cr().modify(|_, w| w.dbp().set_bit().vos().set_bit());
+    let cr = pwr.cr().read();
+    cr.dbp().bit_is_set() && cr.vos().bit_is_set()
+}
+
+/// Read and clear the panic record and count this boot (the caller has opened the
+/// backup domain, [`open_backup_domain`]). Returns (boots, panic line, panic file
+/// hash).
 pub fn boot(rtc: pac::RTC) -> (u32, u32, u32) {
     let read = |n: usize| rtc.bkpr(n).read().bkp().bits();
     let (line, file) = if read(0) == MAGIC {

@@ -66,7 +66,8 @@ mod app {
     use flight::ports::AdisImu;
     use heapless::spsc::{Consumer, Queue};
     use sensor_drivers::adis16405::Timing;
-    use sensor_drivers::clock::Clock;
+    use sensor_drivers::clock::{Clock, PauseClock};
+    use sensor_drivers::paced_tx::{PacedTx, TxConfig, TxError, WholeWrite};
     use sensor_drivers::ss411::{Ss411, Ss411Config};
     use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConfig};
     use sensor_drivers::uart::{RingUart, Rs485Tx, RxCounters, RxFeeder, SharedUart};
@@ -298,9 +299,33 @@ mod app {
         }
     }
 
+    /// A busy-wait at the reset clock (16 MHz HSI: 16 cycles a µs), for the paced
+    /// transmitters' pauses.
+    #[derive(Clone, Copy, Debug)]
+    struct SpinDelay;
+
+    impl DelayNs for SpinDelay {
+        fn delay_ns(&mut self, ns: u32) {
+            cortex_m::asm::delay((ns / 1_000).saturating_mul(16).max(1));
+        }
+    }
+
+    /// A HAL transmitter behind the pacing adapter: on silicon (`host-sim pil
+    /// --serial`) the data register fills at the baud and `Tx::write` returns `Ok(0)`.
+    type Paced<'a, U> = PacedTx<&'a mut Tx<U>, SpinDelay, PauseClock>;
+
+    fn paced<U: serial::Instance>(tx: &mut Tx<U>) -> Paced<'_, U> {
+        PacedTx::new(
+            tx,
+            SpinDelay,
+            PauseClock::default(),
+            TxConfig::for_baud(115_200),
+        )
+    }
+
     /// The simulator link: frames out on USART3, frames in from its ring.
     struct SimLink<'a> {
-        tx: &'a mut Tx<pac::USART3>,
+        tx: Paced<'a, pac::USART3>,
         rx: &'a mut Consumer<'static, u8>,
         reader: pil::Reader,
         out: [u8; pil::MAX_PAYLOAD + pil::OVERHEAD],
@@ -309,8 +334,8 @@ mod app {
     impl SimLink<'_> {
         fn send(&mut self, kind: Kind, payload: &[u8]) {
             if let Some(n) = pil::frame(kind, payload, &mut self.out) {
-                // The emulated USART never refuses a byte.
-                let _ = embedded_io::Write::write_all(self.tx, &self.out[..n]);
+                // A frame the link could not send whole is one the host times out on.
+                let _ = embedded_io::Write::write_all(&mut self.tx, &self.out[..n]);
             }
         }
 
@@ -362,26 +387,28 @@ mod app {
         }
     }
 
-    /// Telemetry out on USART1, counted.
-    struct CountingTx<'a> {
-        tx: &'a mut Tx<pac::USART1>,
+    /// Telemetry out on USART1 through the pacing adapter, counted.
+    struct CountingTx<'a, 'b> {
+        tx: &'a mut Paced<'b, pac::USART1>,
         n: u32,
     }
 
-    impl embedded_io::ErrorType for CountingTx<'_> {
-        type Error = core::convert::Infallible;
+    impl embedded_io::ErrorType for CountingTx<'_, '_> {
+        type Error = TxError<serial::Error>;
     }
 
-    impl embedded_io::Write for CountingTx<'_> {
+    impl embedded_io::Write for CountingTx<'_, '_> {
         fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
-            let _ = embedded_io::Write::write_all(self.tx, buf);
-            self.n = self.n.wrapping_add(buf.len() as u32);
-            Ok(buf.len())
+            let k = self.tx.write(buf)?;
+            self.n = self.n.wrapping_add(k as u32);
+            Ok(k)
         }
         fn flush(&mut self) -> Result<(), Self::Error> {
-            Ok(())
+            self.tx.flush()
         }
     }
+
+    impl WholeWrite for CountingTx<'_, '_> {}
 
     #[idle(local = [nsp, sim_tx, sim_in, tc, tm, tim, syst, nsp_seen])]
     fn idle(ctx: idle::Context) -> ! {
@@ -413,8 +440,9 @@ mod app {
         watch.per_us = u32::try_from(u64::from(cal_ticks) * 1_000 / 2_000_002)
             .unwrap_or(1_000)
             .max(1);
+        let mut tm_paced = paced(ctx.local.tm);
         let link = RefCell::new(SimLink {
-            tx: ctx.local.sim_tx,
+            tx: paced(ctx.local.sim_tx),
             rx: ctx.local.sim_in,
             reader: pil::Reader::new(),
             out: [0; pil::MAX_PAYLOAD + pil::OVERHEAD],
@@ -531,7 +559,7 @@ mod app {
                     let tc = &*ctx.local.tc;
                     watch.sleep_until(|| tc.len() >= want, Some(REPLY_TICKS));
                     let mut tm = CountingTx {
-                        tx: ctx.local.tm,
+                        tx: &mut tm_paced,
                         n: 0,
                     };
                     app.gps_rx(now, &gps[..gps_n]);

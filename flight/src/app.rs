@@ -37,9 +37,10 @@ use ekf_core::{
     FilterConfig, Health, Measurement, Mekf, Quat, SensorId, StarMeasurement, UpdateReport,
     VectorMeasurement,
 };
-use embedded_io::Write;
 use sensor_drivers::novatel::{self, Log};
+use sensor_drivers::paced_tx::WholeWrite;
 
+use crate::gps_setup::{GpsPort, GpsSetup};
 use crate::link::{
     self, APID_APP, AttitudeTm, Command, Deframer, MAX_FRAME, Mode, Received, Reject, Status,
 };
@@ -127,6 +128,13 @@ pub struct Counters {
     /// Magnetometer readings refused before the filter: magnitude off the on-board
     /// field model's by more than [`MAG_MAGNITUDE_TOLERANCE`].
     pub mag_invalid: u32,
+    /// Bytes received from the GPS receiver.
+    pub gps_bytes: u32,
+    /// GPS configuration attempts ([`crate::gps_setup`]).
+    pub gps_config_attempts: u32,
+    /// Ticks run without an IMU sample ([`FlightApp::tick_without_imu`]: no
+    /// data-ready edge, the board's timer ran the tick).
+    pub imu_missing: u32,
 }
 
 /// A magnetometer reading is refused when its magnitude differs from the on-board
@@ -166,6 +174,19 @@ pub struct BoardInfo {
     pub panic_line: u32,
     /// FNV-1a hash of the last panic's file path, 0 when none.
     pub panic_file: u32,
+    /// Core clock source: 0 not reported, 1 crystal through the PLL, 2 internal
+    /// oscillator through the PLL (crystal did not start), 3 internal oscillator alone,
+    /// 4 internal oscillator through the PLL after the crystal failed in flight (clock
+    /// security system, then a reset), 5 the internal oscillator alone after it did.
+    pub clock_source: u8,
+    /// Brown-out reset level from the option bytes: 0 off (the factory setting), 1–3
+    /// BOR levels 1–3 (about 2.2, 2.5 and 2.8 V); 0xFF not reported.
+    pub bor_level: u8,
+    /// Bit 0: the backup-domain enable did not read back (no boot count or panic
+    /// record kept); bit 1: ticks come from the board's timer (no IMU data-ready).
+    pub flags: u8,
+    /// Longest tick since boot, µs (0 when not measured).
+    pub worst_tick_us: u32,
 }
 
 /// What one tick did, for the board's timing and the simulator's metrics.
@@ -249,6 +270,7 @@ pub struct FlightApp<const H: usize = 32> {
     offered: heapless::Vec<Measurement, 4>,
     pending_mag_cal: Option<([[f32; 3]; 3], [f32; 3])>,
     board: BoardInfo,
+    gps_setup: GpsSetup,
 }
 
 impl<const H: usize> FlightApp<H> {
@@ -287,6 +309,7 @@ impl<const H: usize> FlightApp<H> {
             offered: heapless::Vec::new(),
             pending_mag_cal: None,
             board: BoardInfo::default(),
+            gps_setup: GpsSetup::new(),
         })
     }
 
@@ -393,7 +416,9 @@ impl<const H: usize> FlightApp<H> {
     }
 
     /// One tick at board time `now_us` (the IMU data-ready time); telemetry goes to
-    /// `tm`. Never fails: faults are counted and reported in telemetry.
+    /// `tm`, a [`WholeWrite`] (on a board, a HAL transmitter behind
+    /// `sensor_drivers::paced_tx::PacedTx`, never the HAL's own). Never fails: faults
+    /// are counted and reported in telemetry.
     pub fn tick<I, S1, S2, T, W>(
         &mut self,
         now_us: u64,
@@ -405,7 +430,7 @@ impl<const H: usize> FlightApp<H> {
         S1: SunSensor,
         S2: SunSensor,
         T: StarCamera,
-        W: Write,
+        W: WholeWrite,
     {
         self.tick = self.tick.wrapping_add(1);
         let mut summary = TickSummary::default();
@@ -437,6 +462,27 @@ impl<const H: usize> FlightApp<H> {
         summary
     }
 
+    /// A tick whose IMU sample is missing or refused (already counted by cause):
+    /// back to `WaitImu` after [`AppConfig::imu_fault_limit`] in a row, else coast.
+    fn after_imu_fault(&mut self, now_us: u64) -> TickSummary {
+        let mut summary = TickSummary::default();
+        self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1);
+        self.imu_faults_in_row = self.imu_faults_in_row.saturating_add(1);
+        if self.imu_faults_in_row >= self.cfg.imu_fault_limit {
+            self.coast_gyro = None;
+            self.filter.forget();
+            self.set_mode(Mode::WaitImu);
+        } else if let Some(g) = self.coast_gyro
+            && self.filter.is_initialised()
+        {
+            // Coast on the last good rate, so the estimate sent down stays current (a
+            // tumbling spacecraft turns degrees a tick); the next good sample covers
+            // only its own interval.
+            summary.propagated = self.filter.propagate(g, now_us).is_ok();
+        }
+        summary
+    }
+
     /// Steps 1 to 3 of the tick.
     fn estimate<I: Imu, S1: SunSensor, S2: SunSensor, T: StarCamera>(
         &mut self,
@@ -453,7 +499,6 @@ impl<const H: usize> FlightApp<H> {
             }
             Err(f) => {
                 let c = &mut self.counters;
-                c.imu_faults = c.imu_faults.wrapping_add(1);
                 match f {
                     Fault::Stale => c.imu_stale = c.imu_stale.wrapping_add(1),
                     Fault::Alarm(_) | Fault::Implausible | Fault::ConfigLost => {
@@ -461,20 +506,7 @@ impl<const H: usize> FlightApp<H> {
                     }
                     _ => {}
                 }
-                self.imu_faults_in_row = self.imu_faults_in_row.saturating_add(1);
-                if self.imu_faults_in_row >= self.cfg.imu_fault_limit {
-                    self.coast_gyro = None;
-                    self.filter.forget();
-                    self.set_mode(Mode::WaitImu);
-                } else if let Some(g) = self.coast_gyro
-                    && self.filter.is_initialised()
-                {
-                    // Coast on the last good rate, so the estimate sent down stays
-                    // current (a tumbling spacecraft turns degrees a tick); the next good
-                    // sample covers only its own interval.
-                    summary.propagated = self.filter.propagate(g, now_us).is_ok();
-                }
-                return summary;
+                return self.after_imu_fault(now_us);
             }
         };
         self.last_gyro = reading.gyro_rad_s;
@@ -665,14 +697,21 @@ impl<const H: usize> FlightApp<H> {
         refs: Option<Refs>,
     ) {
         if sun_due {
+            // Both sensors measure at once: the tick waits for one measurement time,
+            // not two (a bound on the longest tick, see the README's timing budget).
+            let fitted = self.cfg.sun_fitted;
+            let started = [
+                if fitted[0] { hw.sun1.start() } else { Ok(()) },
+                if fitted[1] { hw.sun2.start() } else { Ok(()) },
+            ];
             for i in 0..2 {
-                if !self.cfg.sun_fitted[i] {
+                if !fitted[i] {
                     continue;
                 }
-                let reading = if i == 0 {
-                    hw.sun1.measure()
-                } else {
-                    hw.sun2.measure()
+                let reading = match started[i] {
+                    Err(e) => Err(e),
+                    Ok(()) if i == 0 => hw.sun1.finish(),
+                    Ok(()) => hw.sun2.finish(),
                 };
                 match (reading, refs) {
                     (Err(_), _) => {
@@ -753,7 +792,13 @@ impl<const H: usize> FlightApp<H> {
     }
 
     /// Write one framed packet, or count it dropped; step its APID's sequence count.
-    fn write_frame<W: Write>(&mut self, tm: &mut W, kind: Tm, frame: Option<usize>, buf: &[u8]) {
+    fn write_frame<W: WholeWrite>(
+        &mut self,
+        tm: &mut W,
+        kind: Tm,
+        frame: Option<usize>,
+        buf: &[u8],
+    ) {
         let s = &mut self.seq[kind as usize];
         *s = s.wrapping_add(1) & 0x3FFF;
         let ok = frame.is_some_and(|n| tm.write_all(&buf[..n]).is_ok());
@@ -763,7 +808,7 @@ impl<const H: usize> FlightApp<H> {
     }
 
     /// Frame and write a telemetry payload of packet kind `kind`.
-    fn send<W: Write>(&mut self, tm: &mut W, kind: Tm, payload: &[u8]) {
+    fn send<W: WholeWrite>(&mut self, tm: &mut W, kind: Tm, payload: &[u8]) {
         let mut buf = [0u8; MAX_FRAME];
         let apid = match kind {
             Tm::Attitude => link::APID_ATTITUDE,
@@ -783,7 +828,7 @@ impl<const H: usize> FlightApp<H> {
     }
 
     /// Step 4: telemetry.
-    fn emit<W: Write>(&mut self, now_us: u64, tm: &mut W) {
+    fn emit<W: WholeWrite>(&mut self, now_us: u64, tm: &mut W) {
         let mut buf = [0u8; MAX_FRAME];
         let at = self.attitude_tm(now_us);
         let n = link::frame_attitude(&at, self.seq[Tm::Attitude as usize], &mut buf);
@@ -826,9 +871,55 @@ impl<const H: usize> FlightApp<H> {
         }
     }
 
+    /// Once a tick, before [`Self::gps_rx`]: configure the GPS receiver on `port`
+    /// until its logs arrive, and again whenever they stop ([`crate::gps_setup`]).
+    pub fn gps_link<P: GpsPort>(&mut self, now_us: u64, port: &mut P) {
+        self.gps_setup
+            .service(now_us, self.counters.gps_fixes, port);
+        self.counters.gps_config_attempts = self.gps_setup.attempts();
+    }
+
+    /// The GPS bring-up's state.
+    #[must_use]
+    pub fn gps_setup(&self) -> &GpsSetup {
+        &self.gps_setup
+    }
+
+    /// A tick with no IMU sample to read (no data-ready edge came: the board's timer
+    /// ran it): counted in [`Counters::imu_missing`]; telemetry as usual. `Boot` and
+    /// `WaitImu` go on as in [`Self::tick`] (the IMU's start-up, which sets up its
+    /// data-ready output, needs no edge); in `Coarse` and `Fine` there is no gyro
+    /// sample to propagate on, so the tick counts as an IMU fault and the estimate
+    /// coasts on the last good rate until [`AppConfig::imu_fault_limit`] of them.
+    pub fn tick_without_imu<I, S1, S2, T, W>(
+        &mut self,
+        now_us: u64,
+        hw: &mut Hardware<I, S1, S2, T>,
+        tm: &mut W,
+    ) -> TickSummary
+    where
+        I: Imu,
+        S1: SunSensor,
+        S2: SunSensor,
+        T: StarCamera,
+        W: WholeWrite,
+    {
+        self.counters.imu_missing = self.counters.imu_missing.wrapping_add(1);
+        if matches!(self.mode, Mode::Boot | Mode::WaitImu) {
+            return self.tick(now_us, hw, tm);
+        }
+        self.tick = self.tick.wrapping_add(1);
+        self.offered.clear();
+        let summary = self.after_imu_fault(now_us);
+        self.emit(now_us, tm);
+        summary
+    }
+
     /// Bytes from the GPS receiver's UART (received at board time `now_us`): each
     /// valid BESTXYZ log sets on-board time and the orbit state.
     pub fn gps_rx(&mut self, now_us: u64, bytes: &[u8]) {
+        let n = u32::try_from(bytes.len()).unwrap_or(u32::MAX);
+        self.counters.gps_bytes = self.counters.gps_bytes.wrapping_add(n);
         for &b in bytes {
             match self.gps.push(b) {
                 None | Some(Ok(Log::Other(_))) => {}
@@ -847,7 +938,7 @@ impl<const H: usize> FlightApp<H> {
 
     /// Bytes from the command link (received at board time `now_us`): each complete
     /// frame is checked, applied if valid, and answered with a verdict packet on `tm`.
-    pub fn uplink_rx<W: Write>(&mut self, now_us: u64, bytes: &[u8], tm: &mut W) {
+    pub fn uplink_rx<W: WholeWrite>(&mut self, now_us: u64, bytes: &[u8], tm: &mut W) {
         for &b in bytes {
             let mut r = match self.uplink.push(b) {
                 None => continue,

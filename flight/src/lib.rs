@@ -3,6 +3,8 @@
 //! - [`app`]: the 20 Hz tick driven by the IMU's data-ready sample, the modes, the
 //!   sensor scheduling, the filter's start and restart, the GPS and command links and
 //!   the telemetry.
+//! - [`gps_setup`]: the GPS receiver taken from its factory state (9 600 baud, no
+//!   logs) to the flight baud and its 1 Hz BESTXYZB log, again whenever the logs stop.
 //! - [`ports`]: what the application needs of its sensors, implemented for the
 //!   `sensor-drivers` drivers over embedded-hal 1.0 SPI and embedded-io UARTs.
 //! - [`refs`]: the spacecraft's own reference models — on-board time, the Sun and the
@@ -21,6 +23,7 @@
 #![deny(missing_docs)]
 
 pub mod app;
+pub mod gps_setup;
 pub mod link;
 pub mod pil;
 pub mod ports;

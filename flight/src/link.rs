@@ -712,10 +712,10 @@ pub struct Status {
     pub board: BoardInfo,
 }
 
-const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + COUNTERS * 4 + 1 + 3 * 4;
+const STATUS_LEN: usize = 1 + 2 + 1 + 1 + 8 + COUNTERS * 4 + 1 + 3 * 4 + 3 + 4;
 
 /// Counters in the status packet.
-const COUNTERS: usize = 16;
+const COUNTERS: usize = 19;
 
 impl Status {
     fn counter_list(c: &Counters) -> [u32; COUNTERS] {
@@ -736,6 +736,9 @@ impl Status {
             c.mag_invalid,
             c.imu_stale,
             c.imu_refused,
+            c.gps_bytes,
+            c.gps_config_attempts,
+            c.imu_missing,
         ]
     }
 
@@ -764,6 +767,8 @@ impl Status {
         for v in [b.boots, b.panic_line, b.panic_file] {
             p.bytes(&v.to_be_bytes());
         }
+        p.bytes(&[b.clock_source, b.bor_level, b.flags]);
+        p.bytes(&b.worst_tick_us.to_be_bytes());
         out
     }
 
@@ -787,12 +792,18 @@ impl Status {
         for x in &mut b {
             *x = u32::from_be_bytes(g.take());
         }
+        let [clock_source, bor_level, flags] = g.take();
+        let worst_tick_us = u32::from_be_bytes(g.take());
         Some(Status {
             board: BoardInfo {
                 reset_cause,
                 boots: b[0],
                 panic_line: b[1],
                 panic_file: b[2],
+                clock_source,
+                bor_level,
+                flags,
+                worst_tick_us,
             },
             mode: Mode::from_code(mode)?,
             mode_transitions,
@@ -825,6 +836,9 @@ impl Status {
                 mag_invalid: c[13],
                 imu_stale: c[14],
                 imu_refused: c[15],
+                gps_bytes: c[16],
+                gps_config_attempts: c[17],
+                imu_missing: c[18],
             },
         })
     }

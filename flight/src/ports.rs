@@ -95,6 +95,16 @@ pub trait Imu {
 pub trait SunSensor {
     /// One measurement (a whole exchange).
     fn measure(&mut self) -> Result<SunReading, Fault>;
+    /// Start a measurement and return at once, so several sensors measure at the same
+    /// time; [`SunSensor::finish`] collects it. A sensor that cannot split the two
+    /// does nothing here.
+    fn start(&mut self) -> Result<(), Fault> {
+        Ok(())
+    }
+    /// The measurement [`SunSensor::start`] began (by default, a whole one now).
+    fn finish(&mut self) -> Result<SunReading, Fault> {
+        self.measure()
+    }
 }
 
 /// A star tracker.
@@ -128,6 +138,16 @@ where
 {
     fn measure(&mut self) -> Result<SunReading, Fault> {
         Ss411::measure(self).map_err(|e| Fault::from_driver(&e))
+    }
+
+    fn start(&mut self) -> Result<(), Fault> {
+        self.start_measurement().map_err(|e| Fault::from_driver(&e))
+    }
+
+    fn finish(&mut self) -> Result<SunReading, Fault> {
+        self.wait_measurement()
+            .and_then(|()| self.read_sun_vector())
+            .map_err(|e| Fault::from_driver(&e))
     }
 }
 

@@ -446,6 +446,10 @@ fn the_downlink_carries_every_packet_kind_each_second() {
         boots: 17,
         panic_line: 412,
         panic_file: 0xDEAD_BEEF,
+        clock_source: 2,
+        bor_level: 3,
+        flags: 0b10,
+        worst_tick_us: 61_234,
     });
     let st = r.app.status();
     assert_eq!(st.board.boots, 17);

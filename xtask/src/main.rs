@@ -6,6 +6,10 @@
 //!   (profile `size`: release without LTO), and of the linked `firmware-stm32` image.
 //! - `qemu`: build `firmware-stm32`'s fixed-input timing example and run it on QEMU's
 //!   netduinoplus2 (STM32F405).
+//! - `qemu-flight`: boot the release flight image itself on QEMU's netduinoplus2 for
+//!   30 s of board time; check its telemetry (decoded as the ground does), the GPS
+//!   configuration commands on USART3, the clock fallback, the initial stack pointer
+//!   and the painted stack's deepest use.
 //! - `record-inputs`: fly `thesis-4` for 60 s in `host-sim` and store what the drivers
 //!   decoded as `ekf-bench/data/thesis4-60s.bin`, the benchmark's recorded inputs.
 //! - `bench [--check]`: build `ekf-bench` for Cortex-M4F and Cortex-M0, count
@@ -17,6 +21,7 @@
 
 mod bench;
 mod fuzz;
+mod qemu_flight;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -26,6 +31,7 @@ fn main() -> ExitCode {
     let result = match task.as_deref() {
         Some("size") => size(),
         Some("qemu") => qemu(),
+        Some("qemu-flight") => qemu_flight::qemu_flight(),
         Some("record-inputs") => bench::record_inputs(),
         Some("bench") => bench::bench(std::env::args().any(|a| a == "--check")),
         Some("fuzz") => {
@@ -38,7 +44,7 @@ fn main() -> ExitCode {
         }
         _ => {
             eprintln!(
-                "usage: cargo xtask <size|qemu|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
+                "usage: cargo xtask <size|qemu|qemu-flight|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
             );
             return ExitCode::from(2);
         }
@@ -169,12 +175,11 @@ pub(crate) fn build_lib_for_size(target: &str, krate: &str) -> Result<PathBuf, S
 }
 
 /// Release build of `firmware-stm32` for the flight target; returns the ELF's path.
-fn build_firmware() -> Result<PathBuf, String> {
+pub(crate) fn build_firmware() -> Result<PathBuf, String> {
     build_firmware_target(None)
 }
 
-/// Release build of the fixed-input timing program (`firmware-stm32`'s example, the one
-/// that runs under QEMU: the flight binary waits for a PLL that QEMU's RCC never locks).
+/// Release build of the fixed-input timing program (`firmware-stm32`'s example).
 fn build_fixed_input() -> Result<PathBuf, String> {
     build_firmware_target(Some("fixed_input"))
 }
