@@ -87,6 +87,7 @@ pub struct Instruments {
     rng_star: StdRng,
     rng_gps: StdRng,
     gps_next_s: f64,
+    gps_receiver: Rc<RefCell<crate::wire::gps::Receiver>>,
     sc: Scenario,
     /// The last gyro output (rad/s), for the measurement log.
     pub last_gyro: V3,
@@ -137,6 +138,8 @@ pub struct DeviceSet {
     pub bus_noise: Option<crate::wire::nsp::BusNoise>,
     /// The run's protocol log, for the bus model.
     pub protocol: ProtocolLog,
+    /// The GPS receiver's COM1 configuration (factory or configured, `gps.factory_state`).
+    pub gps_receiver: Rc<RefCell<crate::wire::gps::Receiver>>,
 }
 
 impl Instruments {
@@ -200,6 +203,11 @@ impl Instruments {
             .cloned()
             .collect();
         let protocol = ProtocolLog::default();
+        let gps_receiver = Rc::new(RefCell::new(if sc.gps.factory_state {
+            crate::wire::gps::Receiver::factory()
+        } else {
+            crate::wire::gps::Receiver::configured()
+        }));
         let devices = DeviceSet {
             imu: AdisDevice::new(feed.clone(), protocol.clone(), rng_for(seed, 10)),
             suns: [sun_dev(0, 0x39, m1), sun_dev(1, 0x3A, m2)],
@@ -213,6 +221,7 @@ impl Instruments {
                 late: Vec::new(),
             }),
             protocol: protocol.clone(),
+            gps_receiver: gps_receiver.clone(),
         };
         let latency = sc.star_tracker.latency_s;
         let mut inst = Instruments {
@@ -267,6 +276,7 @@ impl Instruments {
             rng_star: rng_for(seed, 4),
             rng_gps: rng_for(seed, 7),
             gps_next_s: world.gps_s().ceil(),
+            gps_receiver: gps_receiver.clone(),
             sc: sc.clone(),
             last_gyro: V3::zeros(),
             star_valid: false,
@@ -688,7 +698,8 @@ impl Instruments {
         }
         let at = world.gps_s();
         self.gps_next_s = at.floor() + 1.0;
-        if inside(world.t, &self.sc.gps.outages) {
+        // Only a receiver told to log sends BESTXYZB.
+        if inside(world.t, &self.sc.gps.outages) || !self.gps_receiver.borrow().logging {
             return None;
         }
         let (r, v) = world.ecef_state();

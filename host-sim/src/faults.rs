@@ -21,6 +21,7 @@
 //! | `nsp_late` | each NSP reply comes with probability `probability` after the driver's deadline (during its next exchange) |
 //! | `nsp_wrong_address` | each NSP reply carries another device's source address with probability `probability` |
 //! | `imu_reset` | the ADIS16405 resets at the start (registers to power-on values, DIAG_STAT supply-low) and does not drive MISO for `duration_s` (PROD_ID and every output read 0) |
+//! | `mcu_reset` | the flight computer (the MCU alone) resets at the start and is held in reset for `duration_s`: no ticks and no telemetry, the bytes sent to it lost; then the application, its drivers and the board's UARTs start again from their power-on state, while the sensors keep theirs (the ADIS16405 its registers and sample mode, the GPS receiver its configuration) |
 //! | `imu_missed_ready` | each ADIS16405 sample is missed with probability `probability` (the burst has no new-data bit) |
 //! | `imu_jitter` | each sample's interval ends `sigma_s` (1σ, Gaussian, clipped at 3σ) off the tick |
 //! | `gyro_saturation` | the gyro's sensing element clips at `limit_deg_s` and flags over-range (DIAG_STAT bit 4) |
@@ -192,6 +193,13 @@ pub enum Fault {
         /// Time the device does not answer, s.
         duration_s: f64,
     },
+    /// A reset of the flight computer alone (a watchdog or a debugger).
+    McuReset {
+        /// When, s.
+        start_s: f64,
+        /// Time held in reset, s.
+        duration_s: f64,
+    },
     /// Missed ADIS16405 samples.
     ImuMissedReady {
         /// Start, s.
@@ -343,6 +351,10 @@ impl Fault {
                 duration_s,
                 ..
             }
+            | Fault::McuReset {
+                start_s,
+                duration_s,
+            }
             | Fault::ImuMissedReady {
                 start_s,
                 duration_s,
@@ -416,6 +428,7 @@ impl Fault {
             Fault::NspLate { .. } => "nsp_late",
             Fault::NspWrongAddress { .. } => "nsp_wrong_address",
             Fault::ImuReset { .. } => "imu_reset",
+            Fault::McuReset { .. } => "mcu_reset",
             Fault::ImuMissedReady { .. } => "imu_missed_ready",
             Fault::ImuJitter { .. } => "imu_jitter",
             Fault::GyroSaturation { .. } => "gyro_saturation",

@@ -117,6 +117,12 @@ enum Command {
         /// Also draw the plots `run --plots` draws.
         #[arg(long)]
         plots: bool,
+        /// Fly a board instead of QEMU, on three serial ports, comma-separated:
+        /// USART1 (telemetry and commands), USART2 (NSP bus), USART3 (simulator link),
+        /// e.g. /dev/ttyUSB0,/dev/ttyUSB1,/dev/ttyUSB2. Start this, then reset the
+        /// board (it says hello once, after it boots).
+        #[arg(long, value_name = "TM,NSP,SIM")]
+        serial: Option<String>,
     },
     /// The fault campaign: every injectable fault (and a 180° start) on thesis-4 over
     /// several seeds; prints the table and writes campaign.csv and campaign.md. Exits
@@ -986,7 +992,12 @@ fn main() -> ExitCode {
             metrics_from,
             check,
             plots,
+            serial,
         } => {
+            let serial = match serial.as_deref().map(serial_ports).transpose() {
+                Ok(p) => p,
+                Err(e) => return usage_error(&e),
+            };
             let sc = match scn.load() {
                 Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
                 Err(e) => return usage_error(&e),
@@ -998,6 +1009,7 @@ fn main() -> ExitCode {
                 firmware,
                 qemu,
                 progress: true,
+                serial,
             };
             pil_command(&sc, seed, &out, &opts, check, plots)
         }
@@ -1181,4 +1193,15 @@ fn replay_cmd(
     }
     println!("wrote {}/estimate.csv, replay.json", out.display());
     Ok(())
+}
+
+/// `--serial TM,NSP,SIM`: three device paths.
+fn serial_ports(text: &str) -> Result<[PathBuf; 3], String> {
+    let ports: Vec<PathBuf> = text.split(',').map(|p| PathBuf::from(p.trim())).collect();
+    <[PathBuf; 3]>::try_from(ports).map_err(|p| {
+        format!(
+            "--serial takes three ports, USART1,USART2,USART3 (telemetry, NSP bus, simulator link); got {}",
+            p.len()
+        )
+    })
 }

@@ -11,7 +11,7 @@ use flight::app::{AppConfig, FlightApp, Hardware};
 use flight::ports::{AdisImu, AdisSetup};
 use flight::refs::field::{Dipole as FlightDipole, FieldModel as FlightField};
 use flight::refs::service::ServiceConfig;
-use sensor_drivers::adis16405::{Calibration, GyroRange, Timing};
+use sensor_drivers::adis16405::{Calibration, GyroRange, TimeBase, Timing};
 use sensor_drivers::ss411::{Ss411, Ss411Config};
 use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConfig};
 use sensor_drivers::uart::SharedUart;
@@ -20,12 +20,15 @@ use std::cell::RefCell;
 use crate::field::FieldModel;
 use crate::math::{M3, V3, dcm_to_q, r1, r2, r3};
 use crate::raw::Tapped;
-use crate::record::{NoDelay, SimError};
+use crate::record::SimError;
 use crate::scenario::Scenario;
+use crate::wire::Shared;
 use crate::wire::adis::AdisDevice;
 use crate::wire::nsp::{NspBus, NspUart};
 use crate::wire::ss411::Ss411Device;
 use crate::wire::star::StarDevice;
+use crate::wire::uart::{SimTime, StrictTx};
+use sensor_drivers::paced_tx::{PacedTx, TxConfig};
 
 /// The application the simulator flies: 64 gyro samples of filter history (0.64 s at
 /// 100 Hz, enough for a 0.2 s-late star tracker at any step the scenarios use).
@@ -34,16 +37,36 @@ pub type SimApp = FlightApp<64>;
 /// the board.
 pub type NspWire = RefCell<NspUart<NspBus>>;
 /// The production drivers on any SPI device and any UART (the sun sensors and the
-/// star tracker sharing it).
+/// star tracker sharing it), pausing on the board's clock.
 pub type DriversOn<'a, SPI, U> = Hardware<
-    AdisImu<SPI, NoDelay>,
-    Ss411<SharedUart<'a, U>, NoDelay>,
-    Ss411<SharedUart<'a, U>, NoDelay>,
-    StarTracker<SharedUart<'a, U>, NoDelay>,
+    AdisImu<SPI, SimTime>,
+    Ss411<SharedUart<'a, U>, SimTime>,
+    Ss411<SharedUart<'a, U>, SimTime>,
+    StarTracker<SharedUart<'a, U>, SimTime>,
 >;
+/// The NSP bus as the board's USART2 drives it: the bus model behind a transmitter
+/// that takes bytes at the baud ([`StrictTx`]), behind the board's pacing adapter.
+pub type PacedNsp<U> = PacedTx<StrictTx<U>, SimTime, SimTime>;
 /// The spacecraft's sensors: the drivers on the simulated ADIS16405 and NSP bus, their
 /// traffic recorded on request ([`Tapped`]).
-pub type SimHardware<'a> = DriversOn<'a, Tapped<AdisDevice>, Tapped<NspUart<NspBus>>>;
+pub type SimHardware<'a> =
+    DriversOn<'a, Shared<Tapped<AdisDevice>>, PacedNsp<Tapped<NspUart<NspBus>>>>;
+
+/// `line` behind the board's USART at the NSP baud and its pacing adapter, on `time`.
+pub fn paced_nsp<U>(line: U, time: &SimTime) -> PacedNsp<U> {
+    let baud = NSP_BAUD;
+    PacedTx::new(
+        StrictTx::new(line, time.clone(), baud),
+        time.clone(),
+        time.clone(),
+        TxConfig::for_baud(baud),
+    )
+}
+
+/// The NSP bus baud (the board's USART2).
+pub const NSP_BAUD: u32 = 115_200;
+/// The telemetry link's baud (the board's USART1).
+pub const TM_BAUD: u32 = 115_200;
 
 /// The NSP bus with its three devices, and the bus faults if any.
 pub fn nsp_bus(
@@ -196,20 +219,29 @@ pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
             bias: [b.x as f32, b.y as f32, b.z as f32],
         },
         self_test: true,
-        // The simulated device's data arrive each step; no decimation or data-ready
-        // line to set up.
-        sample_period: None,
+        // The simulated device's data arrive each step; no data-ready line to set
+        // up. SMPL_PRD as the scenario says the flight software writes it.
+        sample_period: sc.gyro.smpl_prd.map(|p| {
+            let base = if p & 0x80 != 0 {
+                TimeBase::Long
+            } else {
+                TimeBase::Short
+            };
+            (base, (p & 0x7F) as u8)
+        }),
         data_ready: None,
     }
 }
 
 /// The drivers on the devices, as the application's hardware: the IMU on its SPI
-/// device, the sun sensors (0x39, 0x3A) and the star tracker (0x0E) sharing `bus`.
+/// device, the sun sensors (0x39, 0x3A) and the star tracker (0x0E) sharing `bus`,
+/// their pauses on the board's clock `time`.
 pub fn hardware<'a, SPI, U>(
     sc: &Scenario,
     imu: SPI,
     bus: &'a RefCell<U>,
     setup: AdisSetup,
+    time: &SimTime,
 ) -> DriversOn<'a, SPI, U>
 where
     SPI: embedded_hal::spi::SpiDevice,
@@ -221,12 +253,12 @@ where
             fov_half_angle_deg: sc.sun_sensors.fov_deg as f32,
             ..Ss411Config::default()
         };
-        Ss411::new(SharedUart::new(bus), NoDelay, cfg)
+        Ss411::new(SharedUart::new(bus), time.clone(), cfg)
     });
     let q_mount = dcm_to_q(&star_mount(sc));
     let tracker = StarTracker::new(
         SharedUart::new(bus),
-        NoDelay,
+        time.clone(),
         StarTrackerConfig {
             order: if sc.star_tracker.scalar_first {
                 QuaternionOrder::ScalarFirst
@@ -238,7 +270,7 @@ where
         },
     );
     Hardware {
-        imu: AdisImu::new(imu, NoDelay, Timing::default(), setup),
+        imu: AdisImu::new(imu, time.clone(), Timing::default(), setup),
         sun1: s1,
         sun2: s2,
         star: tracker,

@@ -61,6 +61,9 @@ pub struct PilOptions {
     pub qemu: PathBuf,
     /// Print the flight time reached every 100 s of it, on stderr.
     pub progress: bool,
+    /// Fly a board on three serial ports instead of QEMU: USART1 (telemetry and
+    /// commands), USART2 (the NSP bus), USART3 (the simulator link).
+    pub serial: Option<[PathBuf; 3]>,
 }
 
 impl Default for PilOptions {
@@ -69,6 +72,7 @@ impl Default for PilOptions {
             firmware: None,
             qemu: PathBuf::from("qemu-system-arm"),
             progress: false,
+            serial: None,
         }
     }
 }
@@ -137,13 +141,22 @@ pub fn config(sc: &Scenario, adis: flight::ports::AdisSetup) -> PilConfig {
     }
 }
 
-/// The release firmware under QEMU, as a [`Spacecraft`].
+/// One of the board's serial links on the host: a Unix socket QEMU connected, or a
+/// serial device (a USB-serial adapter wired to a dev board, a pseudo-terminal),
+/// both read without blocking.
+pub trait Port: Read + Write + Send + std::fmt::Debug {}
+
+impl Port for UnixStream {}
+impl Port for std::fs::File {}
+
+/// The release firmware under QEMU or on a dev board, as a [`Spacecraft`].
 pub struct Pil {
-    child: Child,
+    /// QEMU, when the board is emulated.
+    child: Option<Child>,
     output: Arc<Mutex<String>>,
-    sim: UnixStream,
-    nsp: UnixStream,
-    tm: UnixStream,
+    sim: Box<dyn Port>,
+    nsp: Box<dyn Port>,
+    tm: Box<dyn Port>,
     reader: pil::Reader,
     inbox: Vec<u8>,
     /// Telemetry read from USART1 and not yet handed to the ground.
@@ -161,7 +174,7 @@ pub struct Pil {
 impl std::fmt::Debug for Pil {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Pil")
-            .field("qemu_pid", &self.child.id())
+            .field("qemu_pid", &self.child.as_ref().map(Child::id))
             .field("calibration", &self.calibration)
             .finish_non_exhaustive()
     }
@@ -169,13 +182,15 @@ impl std::fmt::Debug for Pil {
 
 impl Drop for Pil {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        if let Some(c) = self.child.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
     }
 }
 
-/// Write all of `bytes` to a non-blocking socket.
-fn write_all(s: &mut UnixStream, mut bytes: &[u8]) -> Result<(), SimError> {
+/// Write all of `bytes` to a non-blocking port.
+fn write_all<W: Write + ?Sized>(s: &mut W, mut bytes: &[u8]) -> Result<(), SimError> {
     while !bytes.is_empty() {
         match s.write(bytes) {
             Ok(0) => return Err(SimError::Pil("the board closed a port".into())),
@@ -213,6 +228,33 @@ fn accept(l: &UnixListener, child: &mut Child, what: &str) -> Result<UnixStream,
         }
         std::thread::sleep(Duration::from_millis(5));
     }
+}
+
+/// A serial device, raw 8N1 at 115 200 baud with no echo (`stty`: a USB-serial
+/// adapter or a pseudo-terminal), opened for reading without blocking.
+fn open_serial(path: &Path, what: &str) -> Result<std::fs::File, SimError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let stty = Command::new("stty")
+        .arg("-F")
+        .arg(path)
+        .args([
+            "115200", "raw", "-echo", "cs8", "-cstopb", "-parenb", "clocal",
+        ])
+        .output()
+        .map_err(|e| SimError::Pil(format!("stty for {what} at {}: {e}", path.display())))?;
+    if !stty.status.success() {
+        return Err(SimError::Pil(format!(
+            "{what}: cannot set {} to 115 200 8N1 raw: {}",
+            path.display(),
+            String::from_utf8_lossy(&stty.stderr).trim()
+        )));
+    }
+    std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .custom_flags(libc::O_NONBLOCK | libc::O_NOCTTY)
+        .open(path)
+        .map_err(|e| SimError::Pil(format!("{what}: {}: {e}", path.display())))
 }
 
 impl Pil {
@@ -309,6 +351,47 @@ impl Pil {
         // Unix socket's buffer fills after a few hundred of them, which would stop the
         // emulated core in the middle of a write.
         tm.set_nonblocking(true).map_err(SimError::Io)?;
+        let ports: [Box<dyn Port>; 3] = [Box::new(tm), Box::new(nsp), Box::new(sim)];
+        Pil::connect(sc, devices, adis, opts, ports, Some(child), output)
+    }
+
+    /// Open a board's three serial ports (USART1, USART2, USART3: `paths`), raw at
+    /// 115 200 baud 8N1 (`stty`), read without blocking, and configure the board. The
+    /// board says hello once after it boots: start this first, then reset the board.
+    pub fn start_serial(
+        sc: &Scenario,
+        devices: DeviceSet,
+        adis: flight::ports::AdisSetup,
+        opts: &PilOptions,
+        paths: &[PathBuf; 3],
+    ) -> Result<Pil, SimError> {
+        let mut ports: Vec<Box<dyn Port>> = Vec::new();
+        for (p, what) in paths.iter().zip([
+            "USART1 (telemetry)",
+            "USART2 (NSP bus)",
+            "USART3 (simulator link)",
+        ]) {
+            ports.push(Box::new(open_serial(p, what)?));
+        }
+        let Ok(ports) = <[Box<dyn Port>; 3]>::try_from(ports) else {
+            return Err(SimError::Pil("three serial ports expected".into()));
+        };
+        let output = Arc::new(Mutex::new(String::new()));
+        Pil::connect(sc, devices, adis, opts, ports, None, output)
+    }
+
+    /// The handshake on connected ports `[tm, nsp, sim]`: the board's hello, the
+    /// configuration, its answer.
+    fn connect(
+        sc: &Scenario,
+        devices: DeviceSet,
+        adis: flight::ports::AdisSetup,
+        opts: &PilOptions,
+        ports: [Box<dyn Port>; 3],
+        child: Option<Child>,
+        output: Arc<Mutex<String>>,
+    ) -> Result<Pil, SimError> {
+        let [tm, nsp, sim] = ports;
         let bus = onboard::nsp_bus(
             devices.suns,
             devices.star,
@@ -363,7 +446,7 @@ impl Pil {
 
     /// If QEMU has ended: why, and what it printed.
     fn exit_report(&mut self, waiting_for: &str) -> Option<SimError> {
-        let st = self.child.try_wait().ok().flatten()?;
+        let st = self.child.as_mut()?.try_wait().ok().flatten()?;
         // Let the output threads take the last lines.
         std::thread::sleep(Duration::from_millis(50));
         Some(SimError::Pil(format!(
@@ -710,7 +793,10 @@ pub fn run(
         n_steps,
     } = crate::run::Start::new(sc, opts.seed)?;
     let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
-    let mut board = Pil::start(sc, devices, setup, pil)?;
+    let mut board = match &pil.serial {
+        Some(ports) => Pil::start_serial(sc, devices, setup, pil, ports)?,
+        None => Pil::start(sc, devices, setup, pil)?,
+    };
     crate::run::fly(sc, opts, world, inst, n_steps, &mut board, None)
 }
 

@@ -111,12 +111,18 @@ pub struct Tapped<D> {
     pub inner: D,
     /// Where its traffic goes, if anywhere.
     pub tap: Option<Tap>,
+    /// A UART request is being written (no flush since its first byte).
+    request_open: bool,
 }
 
 impl<D> Tapped<D> {
     /// `inner`, recorded into `tap` when given.
     pub fn new(inner: D, tap: Option<Tap>) -> Tapped<D> {
-        Tapped { inner, tap }
+        Tapped {
+            inner,
+            tap,
+            request_open: false,
+        }
     }
 }
 
@@ -173,16 +179,28 @@ impl<D: embedded_io::ErrorType> embedded_io::ErrorType for Tapped<D> {
 }
 
 impl<D: embedded_io::Write> embedded_io::Write for Tapped<D> {
+    /// A request reaches the bus in as many writes as the USART takes it in; they are
+    /// one exchange's request until the driver's flush ends it.
     fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
         let n = self.inner.write(buf)?;
         if let Some(tap) = &self.tap {
-            // Each write (the drivers write a whole frame at once) starts an exchange.
-            tap.borrow_mut().push(Stream::Nsp, &buf[..n], &[]);
+            let mut log = tap.borrow_mut();
+            let open = self.request_open
+                && log
+                    .records
+                    .last()
+                    .is_some_and(|r| r.stream == Stream::Nsp && r.rx.is_empty());
+            match log.records.last_mut() {
+                Some(r) if open => r.tx.extend_from_slice(&buf[..n]),
+                _ => log.push(Stream::Nsp, &buf[..n], &[]),
+            }
+            self.request_open = true;
         }
         Ok(n)
     }
 
     fn flush(&mut self) -> Result<(), Self::Error> {
+        self.request_open = false;
         self.inner.flush()
     }
 }
@@ -521,7 +539,8 @@ pub fn replay(
     if let Some((matrix, bias)) = log.mag_calibration {
         setup.mag_cal = sensor_drivers::adis16405::Calibration { matrix, bias };
     }
-    let mut hw = crate::onboard::hardware(sc, spi, &bus, setup);
+    let time = crate::wire::uart::SimTime::default();
+    let mut hw = crate::onboard::hardware(sc, spi, &bus, setup, &time);
     let mut app = crate::onboard::app(sc).map_err(|e| e.to_string())?;
     let mut downlink = Vec::new();
     let mut est: Vec<EstRow> = Vec::new();

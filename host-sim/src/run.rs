@@ -149,12 +149,40 @@ fn fly_on_host(
         devices.bus_noise,
         devices.protocol.clone(),
     );
-    let bus = std::cell::RefCell::new(Tapped::new(bus.into_inner(), tap.clone()));
-    let hw = onboard::hardware(sc, Tapped::new(devices.imu, tap.clone()), &bus, setup);
-    let mut craft = OnHost::new(onboard::app(sc)?, hw);
-    if let Some(t) = tap {
-        craft = craft.recording(t);
+    let time = crate::wire::uart::SimTime::default();
+    let bus = std::cell::RefCell::new(onboard::paced_nsp(
+        Tapped::new(bus.into_inner(), tap.clone()),
+        &time,
+    ));
+    let mut imu = devices.imu;
+    imu.set_clock(time.clone());
+    let imu = crate::wire::Shared::new(Tapped::new(imu, tap.clone()));
+    let receiver = devices.gps_receiver;
+    // A flight computer on the devices, as it comes out of reset.
+    let boot = || {
+        let hw = onboard::hardware(sc, imu.handle(), &bus, setup, &time);
+        let craft = OnHost::new(onboard::app(sc)?, hw, time.clone(), receiver.clone());
+        Ok(match &tap {
+            Some(t) => craft.recording(t.clone()),
+            None => craft,
+        })
+    };
+    let resets: Vec<(u64, u64)> = sc
+        .faults
+        .iter()
+        .filter_map(|f| match f {
+            crate::faults::Fault::McuReset {
+                start_s,
+                duration_s,
+            } => Some((us(*start_s), us(start_s + duration_s))),
+            _ => None,
+        })
+        .collect();
+    if resets.is_empty() {
+        let mut craft = boot()?;
+        return fly(sc, opts, world, inst, n_steps, &mut craft, observer);
     }
+    let mut craft = crate::spacecraft::Rebooting::new(Box::new(boot), resets)?;
     fly(sc, opts, world, inst, n_steps, &mut craft, observer)
 }
 

@@ -134,6 +134,10 @@ pub struct GyroConfig {
     /// 2^B-tap averages), the register read being the latest filter output. Off: each
     /// read is the exact mean rate over the tick plus the discrete noise of that mean.
     pub internal_sampling: bool,
+    /// SMPL_PRD as the flight software writes it at start-up (0–255: bit 7 the time
+    /// base, bits 6:0 Ns); absent: left at its power-on 0x01. Above 0x08 the device is
+    /// in low-power mode (75 µs stall); the flight board's 20 Hz data-ready is 81.
+    pub smpl_prd: Option<u16>,
 }
 
 impl Default for GyroConfig {
@@ -149,6 +153,7 @@ impl Default for GyroConfig {
             bias_instability_tau_s: 300.0,
             internal_sampling: false,
             sample_jitter_s: 0.0,
+            smpl_prd: None,
         }
     }
 }
@@ -338,6 +343,10 @@ pub struct GpsConfig {
     pub leap_s: f64,
     /// Intervals `[start, end]` (s) with no fix (an outage).
     pub outages: Vec<[f64; 2]>,
+    /// The receiver starts as it leaves the factory (COM1 at 9 600 baud, no logs) and
+    /// sends nothing until the flight software has configured it; `false`: configured
+    /// before and saved (115 200 baud, BESTXYZB on).
+    pub factory_state: bool,
 }
 
 impl Default for GpsConfig {
@@ -348,6 +357,7 @@ impl Default for GpsConfig {
             velocity_sigma_m_s: 0.03,
             leap_s: 18.0,
             outages: Vec::new(),
+            factory_state: false,
         }
     }
 }
@@ -877,6 +887,9 @@ impl Scenario {
                 "star_tracker.clock_offset_s: |offset| ≤ 1 s expected (a larger one is a clock not set), got {}",
                 self.star_tracker.clock_offset_s
             ));
+        }
+        if let Some(p) = self.gyro.smpl_prd.filter(|&p| p > 0xFF) {
+            return Err(format!("gyro.smpl_prd = {p}: SMPL_PRD is 8 bits (0–255)"));
         }
         if self.gyro.sample_jitter_s * 3.0 >= self.step_s {
             return Err(format!(

@@ -12,8 +12,15 @@ use ekf_core::{Measurement, SensorId};
 use flight::app::TickSummary;
 use flight::pil::Counts;
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use sensor_drivers::paced_tx::{PacedTx, TxConfig};
+
 use crate::onboard::{SimApp, SimHardware};
 use crate::record::SimError;
+use crate::wire::gps::{Receiver, SimGpsPort};
+use crate::wire::uart::{SimTime, StrictTx};
 
 /// The filter's attitude estimate and covariance at the end of a tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,6 +62,10 @@ pub trait Spacecraft {
     }
 }
 
+/// The telemetry link as the board's USART1 drives it: bytes at the baud into the
+/// downlink, behind the board's pacing adapter.
+type Downlink = PacedTx<StrictTx<Vec<u8>>, SimTime, SimTime>;
+
 /// The application compiled for the host, on the simulated devices.
 pub struct OnHost<'a> {
     app: SimApp,
@@ -63,6 +74,9 @@ pub struct OnHost<'a> {
     uplink: Vec<u8>,
     updated: bool,
     tap: Option<crate::raw::Tap>,
+    time: SimTime,
+    tm: Downlink,
+    gps_port: SimGpsPort,
 }
 
 impl std::fmt::Debug for OnHost<'_> {
@@ -74,8 +88,21 @@ impl std::fmt::Debug for OnHost<'_> {
 }
 
 impl<'a> OnHost<'a> {
-    /// `app` on `hw`.
-    pub fn new(app: SimApp, hw: SimHardware<'a>) -> OnHost<'a> {
+    /// `app` on `hw`, the board's clock `time` (the one `hw`'s drivers pause on), the
+    /// GPS receiver at the end of its UART.
+    pub fn new(
+        app: SimApp,
+        hw: SimHardware<'a>,
+        time: SimTime,
+        receiver: Rc<RefCell<Receiver>>,
+    ) -> OnHost<'a> {
+        let baud = crate::onboard::TM_BAUD;
+        let tm = PacedTx::new(
+            StrictTx::new(Vec::new(), time.clone(), baud),
+            time.clone(),
+            time.clone(),
+            TxConfig::for_baud(baud),
+        );
         OnHost {
             app,
             hw,
@@ -83,6 +110,9 @@ impl<'a> OnHost<'a> {
             uplink: Vec::new(),
             updated: false,
             tap: None,
+            gps_port: SimGpsPort::new(receiver, &time),
+            time,
+            tm,
         }
     }
 
@@ -105,6 +135,13 @@ impl Spacecraft for OnHost<'_> {
     }
 
     fn tick(&mut self, now_us: u64, downlink: &mut Vec<u8>) -> Result<TickSummary, SimError> {
+        self.time.start_tick(now_us);
+        self.app.gps_link(now_us, &mut self.gps_port);
+        // The receiver's bytes reach the application only when both ends agree on the
+        // baud (otherwise the USART sees framing errors and drops them).
+        if !self.gps_port.hears() {
+            self.gps.clear();
+        }
         if let Some(tap) = &self.tap {
             use crate::raw::Stream;
             let mut log = tap.borrow_mut();
@@ -122,10 +159,11 @@ impl Spacecraft for OnHost<'_> {
             self.gps.clear();
         }
         if !self.uplink.is_empty() {
-            self.app.uplink_rx(now_us, &self.uplink, downlink);
+            self.app.uplink_rx(now_us, &self.uplink, &mut self.tm);
             self.uplink.clear();
         }
-        let s = self.app.tick(now_us, &mut self.hw, downlink);
+        let s = self.app.tick(now_us, &mut self.hw, &mut self.tm);
+        downlink.append(&mut self.tm.inner_mut().line);
         self.updated = s.updated;
         Ok(s)
     }
@@ -179,5 +217,95 @@ impl Spacecraft for OnHost<'_> {
             c(&h.vector[1]),
             c(&h.vector[2]),
         ]
+    }
+}
+
+/// A spacecraft whose flight computer resets (the `mcu_reset` fault): between each
+/// window's start and end it does nothing (no ticks, no telemetry; the bytes sent to it
+/// are lost), and at the end a new one is built by `boot` — a fresh application and
+/// fresh drivers on the same devices, which keep their state.
+pub struct Rebooting<'a> {
+    craft: OnHost<'a>,
+    boot: Box<dyn FnMut() -> Result<OnHost<'a>, SimError> + 'a>,
+    /// Reset windows, µs, each with whether its boot has happened.
+    windows: Vec<(u64, u64, bool)>,
+    down: bool,
+}
+
+impl std::fmt::Debug for Rebooting<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Rebooting")
+            .field("craft", &self.craft)
+            .field("windows", &self.windows)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a> Rebooting<'a> {
+    /// `boot()` now, and again after each reset window `[start, end)` (µs).
+    pub fn new(
+        mut boot: Box<dyn FnMut() -> Result<OnHost<'a>, SimError> + 'a>,
+        windows: Vec<(u64, u64)>,
+    ) -> Result<Rebooting<'a>, SimError> {
+        Ok(Rebooting {
+            craft: boot()?,
+            boot,
+            windows: windows.into_iter().map(|(a, b)| (a, b, false)).collect(),
+            down: false,
+        })
+    }
+}
+
+impl Spacecraft for Rebooting<'_> {
+    fn gps(&mut self, bytes: &[u8]) {
+        if !self.down {
+            self.craft.gps(bytes);
+        }
+    }
+
+    fn uplink(&mut self, bytes: &[u8]) {
+        if !self.down {
+            self.craft.uplink(bytes);
+        }
+    }
+
+    fn tick(&mut self, now_us: u64, downlink: &mut Vec<u8>) -> Result<TickSummary, SimError> {
+        self.down = false;
+        for w in &mut self.windows {
+            if now_us >= w.0 && now_us < w.1 {
+                self.down = true;
+            } else if now_us >= w.1 && !w.2 {
+                w.2 = true;
+                self.craft = (self.boot)()?;
+            }
+        }
+        if self.down {
+            return Ok(TickSummary::default());
+        }
+        self.craft.tick(now_us, downlink)
+    }
+
+    fn init_attitude(&mut self, q: [f32; 4], bias: [f32; 3], t_us: u64) -> Result<(), SimError> {
+        self.craft.init_attitude(q, bias, t_us)
+    }
+
+    fn filter(&self) -> Option<FilterView> {
+        self.craft.filter()
+    }
+
+    fn fused_nis(&self) -> Vec<(SensorId, f32)> {
+        self.craft.fused_nis()
+    }
+
+    fn measurements(&self) -> Vec<Measurement> {
+        self.craft.measurements()
+    }
+
+    fn gyro(&self) -> Option<[f32; 3]> {
+        self.craft.gyro()
+    }
+
+    fn counts(&self) -> [Counts; 4] {
+        self.craft.counts()
     }
 }

@@ -166,11 +166,12 @@ fn register_reads_send_zeros_and_stall_by_sample_mode() {
     script.extend(frame(vec![0x80 | 0x37, 0x00], None));
     script.extend(frame(vec![0x3C, 0x00], None));
     script.extend(frame(vec![0x00, 0x00], Some(vec![0x00, 0x00])));
-    // SMPL_PRD read with the longest stall (mode not yet known), two reads and the
-    // SMPL_PRD write's two frames in normal mode, then the read.
+    // SMPL_PRD read with the longest stall (mode not yet known), two reads in normal
+    // mode, the SMPL_PRD write's two frames with the low-power stall (the mode changes
+    // with its first byte), then the read.
     let mut delays: Vec<D> = vec![D::delay_us(75); 2];
-    delays.extend((0..6).map(|_| D::delay_us(50)));
-    delays.extend((0..2).map(|_| D::delay_us(75)));
+    delays.extend((0..4).map(|_| D::delay_us(50)));
+    delays.extend((0..4).map(|_| D::delay_us(75)));
     let mut dev = Adis16405::new(
         Mock::new(&script),
         CheckedDelay::new(&delays),

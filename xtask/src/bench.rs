@@ -299,7 +299,7 @@ fn first_line(cmd: &mut Command) -> String {
 }
 
 /// Parse the `<!-- counts … -->` block of a BENCHMARKS.md.
-fn committed(text: &str) -> BTreeMap<String, u64> {
+pub(crate) fn committed(text: &str) -> BTreeMap<String, u64> {
     let mut m = BTreeMap::new();
     let mut inside = false;
     for line in text.lines() {
@@ -390,7 +390,16 @@ pub fn bench(check: bool) -> Result<(), String> {
             failed.join("\n  ")
         ));
     }
-    let md = render(&now);
+    let mut md = render(&now);
+    // The flight image's section is `qemu-flight --write`'s: kept as it is.
+    if let Some(block) = fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| crate::qemu_flight::section_of(&t).map(str::to_string))
+    {
+        md.push('\n');
+        md.push_str(&block);
+        md.push('\n');
+    }
     fs::write(&path, md).map_err(|e| format!("{}: {e}", path.display()))?;
     println!("wrote {}", path.display());
     Ok(())

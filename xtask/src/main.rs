@@ -31,7 +31,7 @@ fn main() -> ExitCode {
     let result = match task.as_deref() {
         Some("size") => size(),
         Some("qemu") => qemu(),
-        Some("qemu-flight") => qemu_flight::qemu_flight(),
+        Some("qemu-flight") => qemu_flight::qemu_flight(std::env::args().any(|a| a == "--write")),
         Some("record-inputs") => bench::record_inputs(),
         Some("bench") => bench::bench(std::env::args().any(|a| a == "--check")),
         Some("fuzz") => {
@@ -44,7 +44,7 @@ fn main() -> ExitCode {
         }
         _ => {
             eprintln!(
-                "usage: cargo xtask <size|qemu|qemu-flight|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
+                "usage: cargo xtask <size|qemu|qemu-flight [--write]|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack (--write: its figures into BENCHMARKS.md)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
             );
             return ExitCode::from(2);
         }

@@ -88,9 +88,17 @@ fn symbol(elf: &Path, name: &str) -> Result<u32, String> {
         .ok_or_else(|| format!("{name} not in {}", elf.display()))
 }
 
-/// Boot the image and wait for 30 s of board time; the telemetry and GPS bytes, SRAM
-/// and the vector table's first words.
-fn fly(elf: &Path, dir: &Path) -> Result<(Vec<u8>, Vec<u8>, Vec<u8>, Vec<u8>), String> {
+/// What a run leaves: USART1 (telemetry), USART3 (GPS commands), SRAM, and the
+/// vector table's first words.
+struct Captured {
+    tm: Vec<u8>,
+    gps: Vec<u8>,
+    ram: Vec<u8>,
+    vt: Vec<u8>,
+}
+
+/// Boot the image and wait for 30 s of board time.
+fn fly(elf: &Path, dir: &Path) -> Result<Captured, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let [tm, gps, ram, vt] =
         ["usart1.bin", "usart3.bin", "sram.bin", "vectors.bin"].map(|f| dir.join(f));
@@ -155,7 +163,12 @@ fn fly(elf: &Path, dir: &Path) -> Result<(Vec<u8>, Vec<u8>, Vec<u8>, Vec<u8>), S
     if stderr.contains("Lockup") || stderr.contains("fatal") {
         return Err(format!("QEMU: {stderr}"));
     }
-    Ok((read(&tm)?, read(&gps)?, read(&ram)?, read(&vt)?))
+    Ok(Captured {
+        tm: read(&tm)?,
+        gps: read(&gps)?,
+        ram: read(&ram)?,
+        vt: read(&vt)?,
+    })
 }
 
 fn word(b: &[u8], at: usize) -> Option<u32> {
@@ -266,11 +279,59 @@ fn count(hay: &[u8], needle: &[u8]) -> usize {
     hay.windows(needle.len()).filter(|w| *w == needle).count()
 }
 
-/// Build, boot, check; a summary on stdout.
-pub fn qemu_flight() -> Result<(), String> {
+const BEGIN: &str = "<!-- flight-image -->";
+const END: &str = "<!-- /flight-image -->";
+
+/// The flight image's section of a BENCHMARKS.md, markers included.
+pub fn section_of(text: &str) -> Option<&str> {
+    let a = text.find(BEGIN)?;
+    let b = text[a..].find(END)? + a + END.len();
+    Some(&text[a..b])
+}
+
+/// The section for these figures; `step` the worst stack of a filter step on
+/// Cortex-M4F, from BENCHMARKS.md's counts.
+fn section(sp: u32, region: u32, used: u32, worst_tick_us: u32, step: u64) -> String {
+    format!(
+        "{BEGIN}\n## Flight image\n\n\
+         Written by `cargo xtask qemu-flight --write`: the release flight image booted on \
+         QEMU's netduinoplus2 for 30 s of board time (Boot, then WaitImu on the timer \
+         tick: QEMU has no IMU), its stack painted at reset by cortex-m-rt and read back \
+         through the QEMU monitor. The run reaches neither the filter nor the NSP \
+         drivers; a filter step needs {step} B more on Cortex-M4F (the worst stack of a \
+         step, above), well inside the margin.\n\n\
+         | | |\n|---|---|\n\
+         | initial stack pointer | `{sp:#010x}` (top of SRAM) |\n\
+         | stack region (`_stack_end`..`_stack_start`) | {region} B |\n\
+         | deepest use, `idle`'s frame with the application | {used} B |\n\
+         | margin `.ci/run` requires | {STACK_MARGIN} B |\n\
+         | longest tick (TIM2 board time) | {worst_tick_us} µs |\n{END}"
+    )
+}
+
+fn write_section(sp: u32, region: u32, used: u32, worst_tick_us: u32) -> Result<(), String> {
+    let path = crate::root().join("BENCHMARKS.md");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let step = crate::bench::committed(&text)
+        .get("m4.stack_step")
+        .copied()
+        .ok_or("BENCHMARKS.md has no m4.stack_step")?;
+    let block = &section(sp, region, used, worst_tick_us, step);
+    let out = match section_of(&text) {
+        Some(old) => text.replacen(old, block, 1),
+        None => format!("{}\n\n{block}\n", text.trim_end()),
+    };
+    std::fs::write(&path, out).map_err(|e| format!("{}: {e}", path.display()))?;
+    println!("wrote the flight image's section of {}", path.display());
+    Ok(())
+}
+
+/// Build, boot, check; a summary on stdout; with `write`, the figures into
+/// BENCHMARKS.md.
+pub fn qemu_flight(write: bool) -> Result<(), String> {
     let elf = crate::build_firmware()?;
     let dir = crate::root().join("target/qemu-flight");
-    let (tm, gps, ram, vt) = fly(&elf, &dir)?;
+    let Captured { tm, gps, ram, vt } = fly(&elf, &dir)?;
     let seen = decode(&tm);
     let (sp, region, used) = stack(&elf, &ram, &vt)?;
     let last = seen.statuses.last().map(|(_, s)| *s);
@@ -314,6 +375,10 @@ pub fn qemu_flight() -> Result<(), String> {
     }
     if bad.is_empty() {
         println!("qemu-flight: passed");
+        if write {
+            let worst = last.map_or(0, |s| s.board.worst_tick_us);
+            write_section(sp, region, used, worst)?;
+        }
         Ok(())
     } else {
         Err(bad.join("; "))

@@ -1,5 +1,13 @@
 //! A simulated ADIS16405 on SPI: a register file, the two-frame read protocol, byte
 //! writes, and burst reads of twelve output words (datasheet Rev. B facts).
+//!
+//! The registers are the device's own: an MCU reset does not touch them (only a
+//! software reset, a power glitch — the `imu_reset` fault — or a new device does), so
+//! a flight computer that restarts finds the device in the mode it left it in. Given
+//! the board's clock ([`AdisDevice::set_clock`]), the device refuses a frame that
+//! comes sooner after the last than its mode's stall allows: 75 µs in low-power mode
+//! (SMPL_PRD[7:0] > 0x08), 9 µs otherwise (the datasheet's minimum; *uncertain*) —
+//! recorded as a protocol violation, which fails the run.
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -8,6 +16,7 @@ use embedded_hal::spi::{ErrorKind, ErrorType, Operation, SpiDevice};
 use rand::rngs::StdRng;
 
 use super::ProtocolLog;
+use super::uart::SimTime;
 
 const PROD_ID: usize = 0x56;
 const SENS_AVG: usize = 0x38;
@@ -79,7 +88,14 @@ pub struct AdisDevice {
     pub flipped: u64,
     protocol: ProtocolLog,
     rng: StdRng,
+    /// The board's clock and the end of the last transaction, ns.
+    clock: Option<(SimTime, Option<u64>)>,
 }
+
+/// Shortest gap between frames in normal mode, ns.
+const STALL_NORMAL_NS: u64 = 9_000;
+/// Shortest gap between frames in low-power mode, ns.
+const STALL_LOW_POWER_NS: u64 = 75_000;
 
 fn code(value: f64, lsb: f64, bits: u32) -> u16 {
     let max = f64::from((1u32 << (bits - 1)) - 1);
@@ -101,9 +117,46 @@ impl AdisDevice {
             flipped: 0,
             protocol,
             rng,
+            clock: None,
         };
         d.reset();
         d
+    }
+
+    /// Check the stall between frames against the board's clock `time`.
+    pub fn set_clock(&mut self, time: SimTime) {
+        self.clock = Some((time, None));
+    }
+
+    /// SMPL_PRD[7:0] > 0x08: low-power mode.
+    #[must_use]
+    pub fn low_power(&self) -> bool {
+        (self.regs[SMPL_PRD / 2] & 0xFF) > 0x08
+    }
+
+    /// A frame now: refused when it comes too soon after the last one.
+    fn stall_ok(&mut self) -> bool {
+        let need = if self.low_power() {
+            STALL_LOW_POWER_NS
+        } else {
+            STALL_NORMAL_NS
+        };
+        let Some((time, last)) = &mut self.clock else {
+            return true;
+        };
+        let now = time.now_ns();
+        let gap = last.map(|end| now.saturating_sub(end));
+        *last = Some(now);
+        match gap {
+            Some(g) if g < need => {
+                self.protocol.violation(
+                    "ADIS16405",
+                    format!("a frame {g} ns after the last; the mode's stall is {need} ns"),
+                );
+                false
+            }
+            _ => true,
+        }
     }
 
     fn reset(&mut self) {
@@ -276,6 +329,9 @@ impl SpiDevice for AdisDevice {
     /// — a frame of another length, a burst read past its words or with data going
     /// out, an in-place transfer — is recorded as a violation and refused.
     fn transaction(&mut self, ops: &mut [Operation<'_, u8>]) -> Result<(), Unexpected> {
+        if !self.stall_ok() {
+            return Err(Unexpected);
+        }
         {
             let mut f = self.feed.borrow_mut();
             if std::mem::take(&mut f.reset) {

@@ -1,8 +1,178 @@
-//! A simulated NovAtel OEMV-1G sending BESTXYZB once a second: the 28-byte binary
-//! header, the 112-byte body and the CRC-32 (NovAtel's reflected 0xEDB88320, initial
-//! value 0, no final XOR), all little-endian, laid out from the OEMV firmware
-//! reference (SENSORS.md). Written here from that layout with its own table-driven CRC;
-//! it never calls the decoder's code.
+//! A simulated NovAtel OEMV-1G: its COM1 configuration ([`Receiver`]) and the
+//! BESTXYZB log it sends once a second when told to: the 28-byte binary header, the
+//! 112-byte body and the CRC-32 (NovAtel's reflected 0xEDB88320, initial value 0, no
+//! final XOR), all little-endian, laid out from the OEMV firmware reference
+//! (firmware reference manual). Written here from that layout with its own table-driven CRC; it
+//! never calls the decoder's code.
+//!
+//! From the factory COM1 runs at 9 600 baud and schedules no logs. The receiver takes
+//! NovAtel ASCII commands ended by CR LF, on COM1 at its own baud: bytes sent at
+//! another baud are garbage to it (dropped), and its logs reach a board UART set to
+//! another baud as framing errors (the board drops those too). It understands the two
+//! commands the flight bring-up sends, `COM COM1 <baud> N 8 1 N OFF ON` and
+//! `LOG COM1 BESTXYZB ONTIME 1`; anything else it answers with an error the board does
+//! not read, and changes nothing.
+
+use std::cell::RefCell;
+use std::rc::Rc;
+
+use sensor_drivers::paced_tx::{PacedTx, TxConfig, TxError, WholeWrite};
+
+use super::uart::{SimTime, StrictTx};
+
+/// COM1's configuration and what the receiver has been told.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Receiver {
+    /// COM1's baud.
+    pub baud: u32,
+    /// BESTXYZB is scheduled once a second.
+    pub logging: bool,
+    /// Commands understood and applied.
+    pub commands: u32,
+    /// Command lines refused (unknown, or garbled by a baud mismatch).
+    pub refused: u32,
+    line: Vec<u8>,
+}
+
+impl Receiver {
+    /// As it leaves the factory: 9 600 baud, no logs.
+    #[must_use]
+    pub fn factory() -> Receiver {
+        Receiver {
+            baud: 9_600,
+            logging: false,
+            commands: 0,
+            refused: 0,
+            line: Vec::new(),
+        }
+    }
+
+    /// Configured before (its settings saved): 115 200 baud, BESTXYZB on.
+    #[must_use]
+    pub fn configured() -> Receiver {
+        Receiver {
+            baud: 115_200,
+            logging: true,
+            ..Receiver::factory()
+        }
+    }
+
+    /// Bytes the board sent at `baud`.
+    pub fn receive(&mut self, bytes: &[u8], baud: u32) {
+        if baud != self.baud {
+            return;
+        }
+        for &b in bytes {
+            if b == b'\n' {
+                let line = std::mem::take(&mut self.line);
+                self.command(&line);
+            } else if self.line.len() < 256 {
+                self.line.push(b);
+            }
+        }
+    }
+
+    fn command(&mut self, line: &[u8]) {
+        let text = String::from_utf8_lossy(line);
+        let words: Vec<&str> = text.trim_end_matches('\r').split_whitespace().collect();
+        match words.as_slice() {
+            ["COM", "COM1", baud, "N", "8", "1", "N", "OFF", "ON"] => match baud.parse() {
+                Ok(b) if [9_600, 19_200, 38_400, 57_600, 115_200, 230_400].contains(&b) => {
+                    self.baud = b;
+                    self.commands += 1;
+                }
+                _ => self.refused += 1,
+            },
+            ["LOG", "COM1", "BESTXYZB", "ONTIME", "1"] => {
+                self.logging = true;
+                self.commands += 1;
+            }
+            [] => {}
+            _ => self.refused += 1,
+        }
+    }
+}
+
+/// The board's end of the receiver's COM1: the flight application's GPS port on the
+/// simulator, through the same pacing adapter as the board's.
+#[derive(Debug)]
+pub struct SimGpsPort {
+    tx: PacedTx<StrictTx<Line>, SimTime, SimTime>,
+    baud: u32,
+}
+
+/// The wire from the board's USART to the receiver.
+#[derive(Debug)]
+pub struct Line {
+    receiver: Rc<RefCell<Receiver>>,
+    baud: u32,
+}
+
+impl embedded_io::ErrorType for Line {
+    type Error = std::convert::Infallible;
+}
+
+impl embedded_io::Write for Line {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.receiver.borrow_mut().receive(buf, self.baud);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
+impl SimGpsPort {
+    /// The board's UART at its boot baud (the receiver's factory 9 600), on `time`.
+    pub fn new(receiver: Rc<RefCell<Receiver>>, time: &SimTime) -> SimGpsPort {
+        let baud = flight::gps_setup::FACTORY_BAUD;
+        let line = Line { receiver, baud };
+        SimGpsPort {
+            tx: PacedTx::new(
+                StrictTx::new(line, time.clone(), baud),
+                time.clone(),
+                time.clone(),
+                TxConfig::for_baud(baud),
+            ),
+            baud,
+        }
+    }
+
+    /// Whether bytes the receiver sends now reach the board intact (the two ends agree
+    /// on the baud).
+    #[must_use]
+    pub fn hears(&self) -> bool {
+        self.tx.inner_ref().line.receiver.borrow().baud == self.baud
+    }
+}
+
+impl embedded_io::ErrorType for SimGpsPort {
+    type Error = TxError<std::convert::Infallible>;
+}
+
+impl embedded_io::Write for SimGpsPort {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        self.tx.write(buf)
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        self.tx.flush()
+    }
+}
+
+impl WholeWrite for SimGpsPort {}
+
+impl flight::gps_setup::GpsPort for SimGpsPort {
+    fn set_baud(&mut self, baud: u32) -> bool {
+        self.baud = baud;
+        let strict = self.tx.inner_mut();
+        strict.set_baud(baud);
+        strict.line.baud = baud;
+        self.tx.set_config(TxConfig::for_baud(baud));
+        true
+    }
+}
 
 /// BESTXYZ message ID.
 const BESTXYZ_ID: u16 = 241;
@@ -91,6 +261,18 @@ pub fn bestxyz_frame(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_receiver_takes_the_bring_up_only_at_its_own_baud() {
+        let mut r = Receiver::factory();
+        r.receive(flight::gps_setup::LOG_COMMAND, 115_200);
+        assert!(!r.logging, "a command at the wrong baud is garbage");
+        r.receive(flight::gps_setup::COM_COMMAND, 9_600);
+        assert_eq!(r.baud, 115_200);
+        r.receive(b"LOG COM1 BESTXYZB ONTIME 1\r\nSAVECONFIG\r\n", 115_200);
+        assert!(r.logging);
+        assert_eq!((r.commands, r.refused), (2, 1));
+    }
 
     #[test]
     fn the_frame_decodes_with_the_flight_decoder() {

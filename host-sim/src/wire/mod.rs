@@ -10,6 +10,7 @@ pub mod gps;
 pub mod nsp;
 pub mod ss411;
 pub mod star;
+pub mod uart;
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -41,5 +42,36 @@ impl ProtocolLog {
     /// None recorded.
     pub fn is_empty(&self) -> bool {
         self.0.borrow().is_empty()
+    }
+}
+
+/// A device several owners reach in turn: the ADIS16405 that a flight computer
+/// restarted by an MCU reset finds again, in whatever state the last one left it.
+#[derive(Debug)]
+pub struct Shared<D>(pub Rc<RefCell<D>>);
+
+impl<D> Shared<D> {
+    /// `device`, shared.
+    pub fn new(device: D) -> Shared<D> {
+        Shared(Rc::new(RefCell::new(device)))
+    }
+
+    /// Another handle on the same device.
+    #[must_use]
+    pub fn handle(&self) -> Shared<D> {
+        Shared(self.0.clone())
+    }
+}
+
+impl<D: embedded_hal::spi::ErrorType> embedded_hal::spi::ErrorType for Shared<D> {
+    type Error = D::Error;
+}
+
+impl<D: embedded_hal::spi::SpiDevice> embedded_hal::spi::SpiDevice for Shared<D> {
+    fn transaction(
+        &mut self,
+        ops: &mut [embedded_hal::spi::Operation<'_, u8>],
+    ) -> Result<(), Self::Error> {
+        self.0.borrow_mut().transaction(ops)
     }
 }

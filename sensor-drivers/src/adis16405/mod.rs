@@ -192,7 +192,8 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Ready> {
         if self.low_power { 300_000 } else { 1_000_000 }
     }
 
-    /// Burst read: command 0x3E00, then twelve words with chip select held.
+    /// Burst read: command 0x3E00, then twelve words with chip select held; then the
+    /// stall.
     pub fn burst(&mut self) -> Result<BurstWords, Error<SPI::Error>> {
         let mut rx = [0u8; 2 * register::BURST_WORDS];
         // Zeros on MOSI while the words come back, not whatever the bus leaves there.
@@ -203,6 +204,9 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Ready> {
                 Operation::Transfer(&mut rx, &zeros),
             ])
             .map_err(Error::Io)?;
+        // The stall applies after a burst as after any frame (a DIAG_STAT read may
+        // follow at once).
+        self.delay.delay_us(self.stall_us());
         let mut words = [0u16; register::BURST_WORDS];
         for (w, b) in words.iter_mut().zip(rx.chunks_exact(2)) {
             *w = u16::from_be_bytes([b[0], b[1]]);
@@ -238,8 +242,12 @@ impl<SPI: SpiDevice, D: DelayNs> Adis16405<SPI, D, Ready> {
             TimeBase::Short => 0,
             TimeBase::Long => 0x80,
         };
+        // The low byte takes effect as it is written, before the high byte's frame: a
+        // change of mode is written with the longer stall of the two.
+        let low_power = (b | ns) > 0x08;
+        self.low_power |= low_power;
         self.write_register(register::SMPL_PRD, u16::from(b | ns))?;
-        self.low_power = (b | ns) > 0x08;
+        self.low_power = low_power;
         Ok(())
     }
 
