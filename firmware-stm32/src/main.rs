@@ -85,11 +85,12 @@ mod app {
     use sensor_drivers::ss411::Ss411;
     use sensor_drivers::star_tracker::StarTracker;
     use sensor_drivers::uart::{RingUart, Rs485Tx, RxCounters, RxFeeder, SharedUart};
-    use stm32f4xx_hal::gpio::{Edge, Input, Output, PA1, PB0, PB12, PinState};
+    use stm32f4xx_hal::gpio::PushPull;
+    use stm32f4xx_hal::gpio::{Edge, Input, Output, PA1, PB0, PB12, PB13, PB14, PB15, PinState};
     use stm32f4xx_hal::pac;
     use stm32f4xx_hal::prelude::*;
     use stm32f4xx_hal::rcc::Rcc;
-    use stm32f4xx_hal::serial::{Rx, Serial, Tx};
+    use stm32f4xx_hal::serial::{self, Rx, Serial, Tx};
     use stm32f4xx_hal::spi::{Mode, Phase, Polarity, Spi};
     use stm32f4xx_hal::timer::CounterUs;
     use stm32f4xx_hal::watchdog::IndependentWatchdog;
@@ -173,6 +174,55 @@ mod app {
         3 - ((flash.optcr().read().bits() >> 2) & 0b11) as u8
     }
 
+    /// The ADIS16405 on SPI2: mode 3 (CPOL = 1, CPHA = 1) at the board's SCLK, chip
+    /// select `cs`.
+    fn imu_bus(
+        spi2: pac::SPI2,
+        pins: (PB13, PB14, PB15),
+        cs: PB12<Output>,
+        rcc: &mut Rcc,
+    ) -> ImuSpi {
+        let spi = Spi::new(
+            spi2,
+            (Some(pins.0), Some(pins.1), Some(pins.2)),
+            Mode {
+                polarity: Polarity::IdleHigh,
+                phase: Phase::CaptureOnSecondTransition,
+            },
+            board::IMU_SPI_HZ.Hz(),
+            rcc,
+        );
+        match ExclusiveDevice::new(spi, cs, CycleDelay) {
+            Ok(d) => d,
+            Err(e) => match e {},
+        }
+    }
+
+    /// A USART at `baud` 8N1 on `pins`, its receive interrupt on. The settings are
+    /// the board's constants: a refusal is a build mistake, found at the first boot.
+    fn uart<U: serial::Instance>(
+        usart: U,
+        pins: (impl Into<U::Tx<PushPull>>, impl Into<U::Rx<PushPull>>),
+        baud: u32,
+        rcc: &mut Rcc,
+    ) -> (Tx<U>, Rx<U>) {
+        let (tx, mut rx) = Serial::new(usart, pins, uart_config(baud), rcc)
+            .unwrap_or_else(|_| panic!("USART configuration at {} baud", baud))
+            .split();
+        rx.listen();
+        (tx, rx)
+    }
+
+    /// SysTick every millisecond at the core clock: the fallback tick's wake-up.
+    fn start_wakeup(mut syst: cortex_m::peripheral::SYST) {
+        syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
+        let reload = (board::core_hz() / 1_000).saturating_sub(1);
+        syst.set_reload(reload.clamp(1, 0xFF_FFFF));
+        syst.clear_current();
+        syst.enable_interrupt();
+        syst.enable_counter();
+    }
+
     /// Wait `ms` with the watchdog fed every 50 ms.
     fn wait_fed(ms: u32, watchdog: &mut IndependentWatchdog) {
         let mut left = ms;
@@ -236,21 +286,8 @@ mod app {
         imu_reset.set_high();
         wait_fed(board::IMU_STARTUP_MS, &mut watchdog);
 
-        // ADIS16405: SPI2 mode 3, data ready on EXTI0.
-        let spi = Spi::new(
-            dp.SPI2,
-            (Some(gpiob.pb13), Some(gpiob.pb14), Some(gpiob.pb15)),
-            Mode {
-                polarity: Polarity::IdleHigh,
-                phase: Phase::CaptureOnSecondTransition,
-            },
-            board::IMU_SPI_HZ.Hz(),
-            &mut rcc,
-        );
-        let imu_spi = match ExclusiveDevice::new(spi, cs, CycleDelay) {
-            Ok(d) => d,
-            Err(e) => match e {},
-        };
+        // ADIS16405: SPI2, data ready on EXTI0.
+        let imu_spi = imu_bus(dp.SPI2, (gpiob.pb13, gpiob.pb14, gpiob.pb15), cs, &mut rcc);
         let mut syscfg = dp.SYSCFG.constrain(&mut rcc);
         let mut exti = dp.EXTI;
         let mut drdy = gpiob.pb0.into_pull_up_input();
@@ -266,46 +303,13 @@ mod app {
         if timer.start(u32::MAX.micros()).is_err() {
             defmt::error!("TIM2 did not start");
         }
-        let mut syst = core.SYST;
-        syst.set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
-        syst.set_reload(
-            (board::core_hz() / 1_000)
-                .saturating_sub(1)
-                .clamp(1, 0xFF_FFFF),
-        );
-        syst.clear_current();
-        syst.enable_interrupt();
-        syst.enable_counter();
+        start_wakeup(core.SYST);
 
         // The three UARTs, receive interrupts on; the GPS's at the receiver's factory
         // baud until the bring-up moves it.
-        let (nsp_tx, mut nsp_rx) = Serial::new(
-            dp.USART2,
-            (gpioa.pa2, gpioa.pa3),
-            uart_config(board::NSP_BAUD),
-            &mut rcc,
-        )
-        .unwrap_or_else(|_| panic!("USART2 configuration"))
-        .split();
-        let (gps_tx, mut gps_rx) = Serial::new(
-            dp.USART3,
-            (gpiob.pb10, gpiob.pb11),
-            uart_config(FACTORY_BAUD),
-            &mut rcc,
-        )
-        .unwrap_or_else(|_| panic!("USART3 configuration"))
-        .split();
-        let (tm, mut tc_rx) = Serial::new(
-            dp.USART1,
-            (gpioa.pa9, gpioa.pa10),
-            uart_config(board::TM_BAUD),
-            &mut rcc,
-        )
-        .unwrap_or_else(|_| panic!("USART1 configuration"))
-        .split();
-        nsp_rx.listen();
-        gps_rx.listen();
-        tc_rx.listen();
+        let (nsp_tx, nsp_rx) = uart(dp.USART2, (gpioa.pa2, gpioa.pa3), board::NSP_BAUD, &mut rcc);
+        let (gps_tx, gps_rx) = uart(dp.USART3, (gpiob.pb10, gpiob.pb11), FACTORY_BAUD, &mut rcc);
+        let (tm, tc_rx) = uart(dp.USART1, (gpioa.pa9, gpioa.pa10), board::TM_BAUD, &mut rcc);
 
         let nsp_counts: &'static RxCounters = ctx.local.nsp_counts;
         let gps_counts: &'static RxCounters = ctx.local.gps_counts;
