@@ -197,6 +197,16 @@ impl Rig {
         }
     }
 
+    /// One 50 ms tick that the board's timer ran: no IMU sample to read.
+    fn timer_tick(&mut self) {
+        self.now_s.set(self.k as f64 * 0.05);
+        let mut tm = Vec::new();
+        let now = self.now_us();
+        self.app.tick_without_imu(now, &mut self.hw, &mut tm);
+        self.take(&tm);
+        self.k += 1;
+    }
+
     fn send(&mut self, frame: &[u8]) -> Option<u8> {
         let mut tm = Vec::new();
         let now = self.now_us();
@@ -291,6 +301,35 @@ fn imu_faults_send_the_application_back_to_wait_for_it() {
     r.ticks(40);
     assert_eq!(r.app.mode(), Mode::Fine);
     assert_eq!(r.app.counters().inits, 2);
+}
+
+#[test]
+fn timer_ticks_without_the_imu_keep_the_telemetry_and_count_as_imu_faults() {
+    let mut r = Rig::new(0);
+    r.ticks(60);
+    assert_eq!(r.app.mode(), Mode::Fine);
+    let before = r.ground.len();
+    let t_before = r.app.filter().estimate().unwrap().t_us;
+    for _ in 0..4 {
+        r.timer_tick();
+    }
+    // Below the fault limit: still Fine, the estimate coasting on the last rate.
+    assert_eq!(r.app.mode(), Mode::Fine);
+    assert!(r.app.filter().estimate().unwrap().t_us > t_before);
+    r.timer_tick();
+    assert_eq!(r.app.mode(), Mode::WaitImu);
+    // Every timer tick sent its attitude packet, and each was counted.
+    let attitude = r.ground[before..]
+        .iter()
+        .filter(|t| matches!(t, Telemetry::Attitude(_)))
+        .count();
+    assert_eq!(attitude, 5);
+    assert_eq!(r.app.counters().imu_missing, 5);
+    // In WaitImu the timer tick starts the IMU as a data-ready tick would (the
+    // start-up sets up the data-ready output, so it cannot wait for an edge).
+    r.timer_tick();
+    assert_eq!(r.app.mode(), Mode::Coarse);
+    assert_eq!(r.app.counters().imu_missing, 6);
 }
 
 #[test]
