@@ -98,7 +98,6 @@ impl Receiver {
 #[derive(Debug)]
 pub struct SimGpsPort {
     tx: PacedTx<StrictTx<Line>, SimTime, SimTime>,
-    baud: u32,
 }
 
 /// The wire from the board's USART to the receiver.
@@ -135,7 +134,6 @@ impl SimGpsPort {
                 time.clone(),
                 TxConfig::for_baud(baud),
             ),
-            baud,
         }
     }
 
@@ -143,7 +141,8 @@ impl SimGpsPort {
     /// on the baud).
     #[must_use]
     pub fn hears(&self) -> bool {
-        self.tx.inner_ref().line.receiver.borrow().baud == self.baud
+        let line = &self.tx.inner_ref().line;
+        line.receiver.borrow().baud == line.baud
     }
 }
 
@@ -165,7 +164,6 @@ impl WholeWrite for SimGpsPort {}
 
 impl flight::gps_setup::GpsPort for SimGpsPort {
     fn set_baud(&mut self, baud: u32) -> bool {
-        self.baud = baud;
         let strict = self.tx.inner_mut();
         strict.set_baud(baud);
         strict.line.baud = baud;

@@ -47,6 +47,11 @@ impl sensor_drivers::clock::Clock for SimTime {
     }
 }
 
+/// One 8N1 byte (10 bits) at `baud`, ns.
+fn byte_ns(baud: u32) -> u64 {
+    10_000_000_000 / u64::from(baud.max(1))
+}
+
 /// A USART transmitter at `baud` in front of `line` (what is on the far end: a device
 /// model or a collector); reads pass through to it.
 #[derive(Debug)]
@@ -67,7 +72,7 @@ impl<L> StrictTx<L> {
         StrictTx {
             line,
             time,
-            byte_ns: 10_000_000_000 / u64::from(baud.max(1)),
+            byte_ns: byte_ns(baud),
             busy_until: 0,
             refused: 0,
         }
@@ -75,7 +80,7 @@ impl<L> StrictTx<L> {
 
     /// A new baud rate (the USART set up again).
     pub fn set_baud(&mut self, baud: u32) {
-        self.byte_ns = 10_000_000_000 / u64::from(baud.max(1));
+        self.byte_ns = byte_ns(baud);
     }
 
     /// The data register is empty: at most the byte in the shift register is left.
