@@ -42,7 +42,7 @@ mod board;
 fn main() {
     eprintln!(
         "firmware-stm32 is the STM32F405 flight build: \
-         cargo build --release -p firmware-stm32 --target thumbv7em-none-eabihf \
+         cargo build --profile flight -p firmware-stm32 --target thumbv7em-none-eabihf \
          (the fixed-input timing program: --example fixed_input)"
     );
 }

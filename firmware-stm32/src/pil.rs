@@ -33,7 +33,7 @@
 fn main() {
     eprintln!(
         "the processor-in-the-loop firmware runs under QEMU: \
-         cargo build --release -p firmware-stm32 --bin pil --target thumbv7em-none-eabihf, \
+         cargo build --profile flight -p firmware-stm32 --bin pil --target thumbv7em-none-eabihf, \
          then cargo run --release -p host-sim -- pil (it builds and starts it itself)"
     );
 }

@@ -350,33 +350,14 @@ fn usage_error(e: &str) -> ExitCode {
 }
 
 fn print_table(s: &Summary) {
-    let axes = ["x", "y", "z"];
     println!(
         "scenario {} (seed {}), {:.0} s, metrics over t ≥ {:.0} s",
         s.scenario, s.seed, s.duration_s, s.metrics_from_s
     );
-    println!(
-        "{:<6} {:>12} {:>12} {:>12} {:>10} {:>12}",
-        "axis", "RMS [deg]", "thesis [deg]", "filter 1σ", "in 3σ", "bias [°/s]"
-    );
-    for i in 0..3 {
-        let thesis = s
-            .thesis_rms_deg
-            .map_or("—".to_string(), |t| format!("{:.4}", t[i]));
-        println!(
-            "{:<6} {:>12.4} {:>12} {:>12.4} {:>9.1}% {:>12.2e}",
-            axes[i],
-            s.rms_deg[i],
-            thesis,
-            s.sigma_rms_deg[i],
-            100.0 * s.in_3sigma[i],
-            s.bias_rms_deg_s[i]
-        );
+    match s.unscored_reason() {
+        Some(why) => println!("nothing scored: {why}"),
+        None => print_scores(s),
     }
-    println!(
-        "mean NEES {:.2} (6 expected), max error {:.4}°",
-        s.nees_mean, s.max_error_deg
-    );
     println!(
         "used/gated: star {}/{}, sun1 {}/{}, sun2 {}/{}, mag {}/{}",
         s.used.star,
@@ -399,6 +380,33 @@ fn print_table(s: &Summary) {
     println!(
         "wall {:.2} s, speed factor {:.0}× real time",
         s.wall_s, s.speed_factor
+    );
+}
+
+/// The per-axis error table and the consistency line.
+fn print_scores(s: &Summary) {
+    let axes = ["x", "y", "z"];
+    println!(
+        "{:<6} {:>12} {:>12} {:>12} {:>10} {:>12}",
+        "axis", "RMS [deg]", "thesis [deg]", "filter 1σ", "in 3σ", "bias [°/s]"
+    );
+    for i in 0..3 {
+        let thesis = s
+            .thesis_rms_deg
+            .map_or("—".to_string(), |t| format!("{:.4}", t[i]));
+        println!(
+            "{:<6} {:>12.4} {:>12} {:>12.4} {:>9.1}% {:>12.2e}",
+            axes[i],
+            s.rms_deg[i],
+            thesis,
+            s.sigma_rms_deg[i],
+            100.0 * s.in_3sigma[i],
+            s.bias_rms_deg_s[i]
+        );
+    }
+    println!(
+        "mean NEES {:.2} (6 expected), max error {:.4}°",
+        s.nees_mean, s.max_error_deg
     );
 }
 

@@ -54,7 +54,7 @@ const SILENCE: Duration = Duration::from_secs(30);
 /// Where the emulator and the firmware come from.
 #[derive(Clone, Debug)]
 pub struct PilOptions {
-    /// The `pil` firmware ELF; `None` builds it (`cargo build --release -p
+    /// The `pil` firmware ELF; `None` builds it (`cargo build --profile flight -p
     /// firmware-stm32 --bin pil --target thumbv7em-none-eabihf`).
     pub firmware: Option<PathBuf>,
     /// The emulator.
@@ -87,7 +87,7 @@ pub fn qemu_available(qemu: &Path) -> bool {
         .is_ok_and(|s| s.success())
 }
 
-/// Build the `pil` firmware in release mode and return the ELF's path.
+/// Build the `pil` firmware with the flight profile and return the ELF's path.
 pub fn build_firmware() -> Result<PathBuf, SimError> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
@@ -95,13 +95,14 @@ pub fn build_firmware() -> Result<PathBuf, SimError> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     eprintln!(
         "host-sim: building the PIL firmware \
-         (cargo build --release -p firmware-stm32 --bin pil --target thumbv7em-none-eabihf) …"
+         (cargo build --profile flight -p firmware-stm32 --bin pil --target thumbv7em-none-eabihf) …"
     );
     let out = Command::new(cargo)
         .current_dir(root)
         .args([
             "build",
-            "--release",
+            "--profile",
+            "flight",
             "-p",
             "firmware-stm32",
             "--bin",

@@ -110,6 +110,11 @@ pub struct Summary {
     pub duration_s: f64,
     /// Metrics are over t ≥ this, s.
     pub metrics_from_s: f64,
+    /// Steps scored (those at t ≥ `metrics_from_s` with the filter running); 0 means
+    /// the metrics below are empty (null in JSON) and [`Summary::unscored_reason`]
+    /// says why.
+    #[serde(default)]
+    pub scored_steps: usize,
     /// Per-axis RMS attitude error, deg.
     pub rms_deg: [f64; 3],
     /// The thesis's Table 15 figure for this scenario, deg.
@@ -153,6 +158,26 @@ pub struct Summary {
     pub wall_s: f64,
     /// Simulated seconds per wall second.
     pub speed_factor: f64,
+}
+
+impl Summary {
+    /// Why a run scored nothing, or `None` if it scored at least one step.
+    pub fn unscored_reason(&self) -> Option<String> {
+        if self.scored_steps > 0 {
+            None
+        } else if self.duration_s < self.metrics_from_s {
+            Some(format!(
+                "the run ends at {:.0} s, before scoring starts at {:.0} s \
+                 (score earlier with --metrics-from, or fly longer with --duration)",
+                self.duration_s, self.metrics_from_s
+            ))
+        } else {
+            Some(format!(
+                "the filter never ran at or after {:.0} s (it started at {:.2} s)",
+                self.metrics_from_s, self.initialised_at_s
+            ))
+        }
+    }
 }
 
 /// One row of `truth.csv`.

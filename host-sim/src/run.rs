@@ -423,16 +423,21 @@ pub fn fly(
         mounting,
         duration_s: n_steps as f64 * dt,
         metrics_from_s: sc.metrics_from_s,
+        scored_steps: acc.n,
         rms_deg: acc.rms(&acc.err2).map(f64::to_degrees),
         thesis_rms_deg: sc.thesis_reference(),
-        max_error_deg: acc.max_err.to_degrees(),
+        max_error_deg: if acc.n > 0 {
+            acc.max_err.to_degrees()
+        } else {
+            f64::NAN
+        },
         bias_rms_deg_s: acc.rms(&acc.bias2).map(f64::to_degrees),
         sigma_rms_deg: acc.rms(&acc.sig2).map(f64::to_degrees),
         in_3sigma: acc.in3.map(|c| {
             if acc.n > 0 {
                 c as f64 / acc.n as f64
             } else {
-                0.0
+                f64::NAN
             }
         }),
         nees_mean: mean(acc.nees),

@@ -325,13 +325,14 @@ fn measure() -> Result<BTreeMap<String, u64>, String> {
         run(Command::new("cargo").args([
             "build",
             "--quiet",
-            "--release",
+            "--profile",
+            "flight",
             "-p",
             "ekf-bench",
             "--target",
             target,
         ]))?;
-        let dir = root().join("target").join(target).join("release");
+        let dir = root().join("target").join(target).join("flight");
         println!("counting instructions on {target} under QEMU …");
         for (k, v) in counts(&dir.join("ekf-bench"))? {
             if k != "calibration_ticks" {
@@ -536,10 +537,9 @@ fn render(m: &BTreeMap<String, u64>) -> String {
         g("msp430.ekf_core_text")
     );
     s += "\nText is the crate's own object code (`llvm-size` on the rlib of the `size` profile:\n";
-    s +=
-        "release without LTO). The stack figure is from `stack-probe`: the flight filter's steps\n";
-    s += "alone on a stack painted by cortex-m-rt, RAM dumped through the QEMU monitor; the\n";
-    s += "deepest unpainted word below the stack pointer of the frame that calls `propagate`\n";
+    s += "the flight profile without LTO). The stack figure is from `stack-probe`: the flight\n";
+    s += "filter's steps alone on a stack painted by cortex-m-rt, RAM dumped through the QEMU\n";
+    s += "monitor; the deepest unpainted word below the stack pointer of the frame that calls `propagate`\n";
     s += "and `update_into`: the stack a step needs beyond its caller.\n\n";
     s += "## Targets\n\n";
     let targets = [

@@ -3,7 +3,7 @@
 //! - `size`: flash and static RAM of `ekf-core` (and `sensor-drivers`) compiled for
 //!   `thumbv7em-none-eabihf`, `thumbv6m-none-eabi` and `msp430-none-elf` (nightly,
 //!   `-Z build-std=core`), measured with `llvm-size` on the library's object code
-//!   (profile `size`: release without LTO), and of the linked `firmware-stm32` image.
+//!   (profile `size`: the flight profile without LTO), and of the linked `firmware-stm32` image.
 //! - `qemu`: build `firmware-stm32`'s fixed-input timing example and run it on QEMU's
 //!   netduinoplus2 (STM32F405).
 //! - `qemu-flight`: boot the release flight image itself on QEMU's netduinoplus2 for
@@ -148,7 +148,7 @@ fn size() -> Result<(), String> {
     Ok(())
 }
 
-/// Build `krate` with the `size` profile (release without LTO) for `target` (nightly
+/// Build `krate` with the `size` profile (the flight profile without LTO) for `target` (nightly
 /// `-Z build-std=core` for msp430); returns the path of its rlib.
 pub(crate) fn build_lib_for_size(target: &str, krate: &str) -> Result<PathBuf, String> {
     let mut cmd = Command::new("cargo");
@@ -190,13 +190,14 @@ fn build_firmware_target(example: Option<&str>) -> Result<PathBuf, String> {
     cmd.args([
         "build",
         "--quiet",
-        "--release",
+        "--profile",
+        "flight",
         "-p",
         "firmware-stm32",
         "--target",
         "thumbv7em-none-eabihf",
     ]);
-    let dir = root().join("target/thumbv7em-none-eabihf/release");
+    let dir = root().join("target/thumbv7em-none-eabihf/flight");
     match example {
         Some(e) => {
             run(cmd.args(["--example", e]))?;

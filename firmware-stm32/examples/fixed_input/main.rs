@@ -8,7 +8,7 @@
 //! calibrated against a known loop; see `cargo xtask qemu`).
 //!
 //! On the target it prints over semihosting and exits, so it runs under QEMU:
-//! `cargo run --release -p firmware-stm32 --target thumbv7em-none-eabihf --example fixed_input`
+//! `cargo run --profile flight -p firmware-stm32 --target thumbv7em-none-eabihf --example fixed_input`
 //! (netduinoplus2, STM32F405). Built for the host it prints the same with `println!`.
 //! The flight firmware itself is `src/main.rs`; this is the timing program.
 #![cfg_attr(target_os = "none", no_std, no_main)]
