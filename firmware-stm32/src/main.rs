@@ -76,8 +76,9 @@ mod app {
     use defmt_rtt as _;
     use embedded_hal::delay::DelayNs;
     use embedded_hal_bus::spi::ExclusiveDevice;
-    use flight::app::{BoardInfo, FlightApp, Hardware};
+    use flight::app::{FlightApp, Hardware};
     use flight::gps_setup::FACTORY_BAUD;
+    use flight::health::BoardInfo;
     use flight::ports::AdisImu;
     use heapless::spsc::{Consumer, Queue};
     use sensor_drivers::adis16405::Timing;

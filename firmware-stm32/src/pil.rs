@@ -1,7 +1,7 @@
 //! The flight firmware's processor-in-the-loop build: the same flight application,
 //! drivers, filter and telemetry as `src/main.rs`, on a board layer that QEMU's
 //! `netduinoplus2` (STM32F405) models, with the buses the emulator lacks carried over
-//! its serial ports (`flight::pil`):
+//! its serial ports (`pil-protocol`):
 //!
 //! | port | carries | on the flight board |
 //! |---|---|---|
@@ -62,9 +62,11 @@ mod app {
     use defmt_rtt as _;
     use embedded_hal::delay::DelayNs;
     use flight::app::{FlightApp, Hardware};
-    use flight::pil::{self, Done, FilterState, Kind, PilConfig, Tick, Tunnel, TunnelError};
     use flight::ports::AdisImu;
     use heapless::spsc::{Consumer, Queue};
+    use pil_protocol::{
+        self as pil, Done, FilterState, Kind, PilConfig, Tick, Tunnel, TunnelError,
+    };
     use sensor_drivers::adis16405::Timing;
     use sensor_drivers::clock::{Clock, PauseClock};
     use sensor_drivers::paced_tx::{PacedTx, TxConfig, TxError, WholeWrite};

@@ -14,8 +14,6 @@
 //!   closed loop. All f64 (an f32 Julian date resolves only a quarter of a day).
 //! - [`link`]: CCSDS telemetry and telecommands (the packet tables are in its docs and
 //!   the crate's README).
-//! - [`pil`]: the processor-in-the-loop link an emulated board and the simulator
-//!   speak (tick, SPI tunnel, end-of-tick report), and the tunnelled `SpiDevice`.
 //!
 //! No heap, no `unsafe`, no panic on any input.
 #![cfg_attr(not(test), no_std)]
@@ -24,7 +22,7 @@
 
 pub mod app;
 pub mod gps_setup;
+pub mod health;
 pub mod link;
-pub mod pil;
 pub mod ports;
 pub mod refs;

@@ -50,7 +50,7 @@
 use arbitrary_int::{u11, u14};
 use spacepackets::{CcsdsPacketCreator, CcsdsPacketReader, ChecksumType, PacketType, SpHeader};
 
-use crate::app::{BoardInfo, Counters};
+use crate::health::{BoardInfo, Counters};
 use crate::refs::service::OrbitSource;
 
 /// Attitude telemetry APID.
@@ -413,7 +413,9 @@ type CrcTable = crc::Table<1>;
 /// slice-by-16 table with the `fast-crc` feature (the simulator's).
 static CRC16: crc::Crc<u16, CrcTable> = crc::Crc::<u16, CrcTable>::new(&crc::CRC_16_IBM_3740);
 
-pub(crate) fn crc16(data: &[u8]) -> u16 {
+/// CRC-16/CCITT-FALSE of `data`: the packet error control of every space packet, and
+/// the frame check of the processor-in-the-loop link (`pil-protocol`).
+pub fn crc16(data: &[u8]) -> u16 {
     CRC16.checksum(data)
 }
 

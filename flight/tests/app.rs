@@ -480,7 +480,7 @@ fn the_downlink_carries_every_packet_kind_each_second() {
     };
     assert_eq!(h.mode_transitions, r.app.status().mode_transitions);
     // The status packet round-trips its own encoding, the board's boot record with it.
-    r.app.set_board_info(flight::app::BoardInfo {
+    r.app.set_board_info(flight::health::BoardInfo {
         reset_cause: 0b0000_0001,
         boots: 17,
         panic_line: 412,

@@ -23,7 +23,7 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let mc = match host_sim::montecarlo::monte_carlo(&sc, 100, 1, 20, false) {
+    let mc = match host_sim::campaigns::montecarlo::monte_carlo(&sc, 100, 1, 20, false) {
         Ok(m) => m,
         Err(e) => {
             eprintln!("{e}");

@@ -6,35 +6,51 @@
 //! application (`flight`: the production drivers, on-board reference models, modes,
 //! filter and telemetry) flies on those devices, and its telemetry is decoded on the
 //! ground ([`ground`]) and scored against the truth. See [`run::run`].
+//!
+//! The modules are layers, listed here from the bottom up; each imports only the
+//! layers above it in this list (`cargo xtask layers` checks it):
+//!
+//! | layer | holds |
+//! |---|---|
+//! | [`error`] | the library's error type |
+//! | [`truth`] | orbit, Sun, field, albedo, rigid-body models |
+//! | [`noise`] | random processes for sensor errors, the seeded random streams |
+//! | [`scenario`] | what is flown: scenarios, faults, mountings, validation |
+//! | [`world`] | the truth along a run, one time per step |
+//! | [`wire`] | the sensors' devices at their wire protocols, the raw-log tap |
+//! | [`instruments`] | each sensor's error model delivering to its device |
+//! | [`ground`] | the ground station: telemetry decoding, telecommands |
+//! | [`spacecraft`] | the flight application on host hardware or in QEMU |
+//! | [`run`] | the closed loop, its metrics, rows and summary |
+//! | [`campaigns`] | Monte Carlo, fault campaign, soak, PIL comparison |
+//! | [`files`] | run folders, CSV files, plots, AEM |
+//! | [`replay`] | recorded measurements and raw logs through the flight software |
+//! | [`analysis`] | Allan deviation and sensor characterisation |
 
-pub mod aem;
-pub mod albedo;
-pub mod allan;
-pub mod astro;
-pub mod campaign;
-pub mod characterize;
-pub mod devices;
-pub mod dynamics;
-pub mod faults;
-pub mod field;
-pub mod folder;
-pub mod ground;
-pub mod igrf;
-pub mod math;
-pub mod metrics;
-pub mod montecarlo;
-pub mod onboard;
-pub mod orbit;
-pub mod output;
-pub mod pil;
-pub mod plots;
-pub mod raw;
-pub mod record;
-pub mod replay;
-pub mod run;
+pub mod error;
+
+pub mod truth;
+
+pub mod noise;
+
 pub mod scenario;
-pub mod sensors;
-pub mod soak;
-pub mod spacecraft;
-pub mod wire;
+
 pub mod world;
+
+pub mod wire;
+
+pub mod instruments;
+
+pub mod ground;
+
+pub mod spacecraft;
+
+pub mod run;
+
+pub mod campaigns;
+
+pub mod files;
+
+pub mod replay;
+
+pub mod analysis;

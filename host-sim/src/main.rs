@@ -200,7 +200,7 @@ enum Command {
         /// a partial result for `merge`; e.g. `--shard 3/16` in task 3 of a 16-task
         /// job array.
         #[arg(long, value_name = "I/N")]
-        shard: Option<host_sim::montecarlo::Shard>,
+        shard: Option<host_sim::campaigns::montecarlo::Shard>,
         /// Worker threads (default: every core).
         #[arg(long)]
         threads: Option<usize>,
@@ -413,15 +413,15 @@ fn print_scores(s: &Summary) {
 /// Write a Monte Carlo's files and print its table.
 fn finish_mc(
     out: &std::path::Path,
-    mc: &host_sim::montecarlo::MonteCarlo,
+    mc: &host_sim::campaigns::montecarlo::MonteCarlo,
     no_plots: bool,
     thesis: Option<[f64; 3]>,
 ) -> ExitCode {
-    if let Err(e) = host_sim::montecarlo::write(out, mc) {
+    if let Err(e) = host_sim::campaigns::montecarlo::write(out, mc) {
         eprintln!("host-sim: writing {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
-    if !no_plots && let Err(e) = host_sim::plots::plot_mc(out, mc) {
+    if !no_plots && let Err(e) = host_sim::files::plots::plot_mc(out, mc) {
         eprintln!("host-sim: plots: {e}");
         return ExitCode::FAILURE;
     }
@@ -438,7 +438,11 @@ fn finish_mc(
     ExitCode::SUCCESS
 }
 
-fn print_aggregate(a: &host_sim::montecarlo::Aggregate, thesis: Option<[f64; 3]>, wall_s: f64) {
+fn print_aggregate(
+    a: &host_sim::campaigns::montecarlo::Aggregate,
+    thesis: Option<[f64; 3]>,
+    wall_s: f64,
+) {
     println!(
         "{} runs of {} (master seed {}), {:.1} runs/min",
         a.runs,
@@ -481,7 +485,7 @@ fn pil_command(
     sc: &Scenario,
     seed: u64,
     out: &std::path::Path,
-    opts: &host_sim::pil::PilOptions,
+    opts: &host_sim::spacecraft::pil::PilOptions,
     check: bool,
     plots: bool,
 ) -> ExitCode {
@@ -494,7 +498,7 @@ fn pil_command(
         "host-sim: flying {} (seed {seed}) with the firmware under QEMU …",
         sc.name
     );
-    let result = match host_sim::pil::run(sc, run_opts, opts) {
+    let result = match host_sim::campaigns::pil::run(sc, run_opts, opts) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("host-sim: {e}");
@@ -502,14 +506,16 @@ fn pil_command(
         }
     };
     let logs = result.logs.unwrap_or_default();
-    let stats = host_sim::pil::InstructionStats::of(&result.instructions, 1.0 / sc.step_s);
-    let written = host_sim::output::write_run(out, &result.summary, &logs)
-        .and_then(|()| host_sim::pil::write_instructions(out, &result.instructions, &stats));
+    let stats =
+        host_sim::campaigns::pil::InstructionStats::of(&result.instructions, 1.0 / sc.step_s);
+    let written = host_sim::files::output::write_run(out, &result.summary, &logs).and_then(|()| {
+        host_sim::campaigns::pil::write_instructions(out, &result.instructions, &stats)
+    });
     if let Err(e) = written {
         eprintln!("host-sim: writing {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
-    if plots && let Err(e) = host_sim::plots::plot_run(out, &sc.name, &logs) {
+    if plots && let Err(e) = host_sim::files::plots::plot_run(out, &sc.name, &logs) {
         eprintln!("host-sim: plots: {e}");
         return ExitCode::FAILURE;
     }
@@ -528,7 +534,7 @@ fn pil_command(
                 return ExitCode::FAILURE;
             }
         };
-        let c = host_sim::pil::Comparison::of(&host, &result.summary, &stats);
+        let c = host_sim::campaigns::pil::Comparison::of(&host, &result.summary, &stats);
         c.print();
         if !c.pass() {
             return ExitCode::FAILURE;
@@ -546,7 +552,7 @@ fn characterize(
     out: &std::path::Path,
     force: bool,
 ) -> ExitCode {
-    use host_sim::characterize as ch;
+    use host_sim::analysis::characterize as ch;
     let k = if kind == "mag" {
         ch::Kind::Mag
     } else {
@@ -663,10 +669,10 @@ fn main() -> ExitCode {
             let now = std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0.0, |d| d.as_secs_f64());
-            let creation = host_sim::astro::Epoch::parse("1970-01-01T00:00:00Z")
+            let creation = host_sim::truth::astro::Epoch::parse("1970-01-01T00:00:00Z")
                 .map(|e| e.plus(now).to_iso())
                 .unwrap_or_default();
-            match host_sim::aem::export(&run_dir, &out, &creation) {
+            match host_sim::files::aem::export(&run_dir, &out, &creation) {
                 Ok(n) => {
                     println!(
                         "wrote {} ({n} segment{})",
@@ -691,8 +697,8 @@ fn main() -> ExitCode {
                     dir.file_name()
                         .map_or("run".into(), |n| n.to_string_lossy().to_string())
                 });
-            let drawn = host_sim::folder::samples(&dir).and_then(|s| {
-                host_sim::plots::plot_errors(&dir, &name, &s)
+            let drawn = host_sim::files::folder::samples(&dir).and_then(|s| {
+                host_sim::files::plots::plot_errors(&dir, &name, &s)
                     .map(|_| s.len())
                     .map_err(|e| e.to_string())
             });
@@ -823,7 +829,7 @@ fn main() -> ExitCode {
                         file.display()
                     ));
                 }
-                let part = match host_sim::montecarlo::run_shard(
+                let part = match host_sim::campaigns::montecarlo::run_shard(
                     &sc,
                     runs as u64,
                     seed,
@@ -859,15 +865,16 @@ fn main() -> ExitCode {
             if let Err(e) = check_out(&out, force) {
                 return usage_error(&e);
             }
-            let every = host_sim::montecarlo::sample_every(&sc);
-            let mc =
-                match host_sim::montecarlo::monte_carlo_on(&sc, runs, seed, every, threads, true) {
-                    Ok(m) => m,
-                    Err(e) => {
-                        eprintln!("host-sim: {e}");
-                        return ExitCode::FAILURE;
-                    }
-                };
+            let every = host_sim::campaigns::montecarlo::sample_every(&sc);
+            let mc = match host_sim::campaigns::montecarlo::monte_carlo_on(
+                &sc, runs, seed, every, threads, true,
+            ) {
+                Ok(m) => m,
+                Err(e) => {
+                    eprintln!("host-sim: {e}");
+                    return ExitCode::FAILURE;
+                }
+            };
             finish_mc(&out, &mc, no_plots, sc.thesis_reference())
         }
         Command::Merge {
@@ -879,13 +886,13 @@ fn main() -> ExitCode {
             if let Err(e) = check_out(&out, force) {
                 return usage_error(&e);
             }
-            let parts = host_sim::montecarlo::partial_files(&paths).and_then(|files| {
+            let parts = host_sim::campaigns::montecarlo::partial_files(&paths).and_then(|files| {
                 files
                     .iter()
-                    .map(|f| host_sim::montecarlo::Partial::read(f))
+                    .map(|f| host_sim::campaigns::montecarlo::Partial::read(f))
                     .collect::<Result<Vec<_>, _>>()
             });
-            let mc = match parts.and_then(host_sim::montecarlo::merge) {
+            let mc = match parts.and_then(host_sim::campaigns::montecarlo::merge) {
                 Ok(m) => m,
                 Err(e) => {
                     eprintln!("host-sim: merge: {e}");
@@ -909,20 +916,21 @@ fn main() -> ExitCode {
                 Ok(s) => s.with_duration(duration),
                 Err(e) => return usage_error(&e),
             };
-            let cases = host_sim::campaign::cases(fault_duration);
+            let cases = host_sim::campaigns::fault_campaign::cases(fault_duration);
             eprintln!(
                 "host-sim: fault campaign, {} cases × {seeds} seeds …",
                 cases.len()
             );
-            let rows = match host_sim::campaign::campaign(&sc, &cases, seeds, true) {
+            let rows = match host_sim::campaigns::fault_campaign::campaign(&sc, &cases, seeds, true)
+            {
                 Ok(r) => r,
                 Err(e) => {
                     eprintln!("host-sim: {e}");
                     return ExitCode::FAILURE;
                 }
             };
-            print!("{}", host_sim::campaign::markdown(&rows));
-            if let Err(e) = host_sim::campaign::write(&out, &rows) {
+            print!("{}", host_sim::campaigns::fault_campaign::markdown(&rows));
+            if let Err(e) = host_sim::campaigns::fault_campaign::write(&out, &rows) {
                 eprintln!("host-sim: writing {}: {e}", out.display());
                 return ExitCode::FAILURE;
             }
@@ -956,7 +964,7 @@ fn main() -> ExitCode {
                 sc.name,
                 1.0 / sc.step_s
             );
-            let r = match host_sim::soak::soak(&sc, seed, days, true) {
+            let r = match host_sim::campaigns::soak::soak(&sc, seed, days, true) {
                 Ok(r) => r,
                 Err(e) => {
                     eprintln!("host-sim: {e}");
@@ -1013,7 +1021,7 @@ fn main() -> ExitCode {
             if let Err(e) = check_out(&out, force) {
                 return usage_error(&e);
             }
-            let opts = host_sim::pil::PilOptions {
+            let opts = host_sim::spacecraft::pil::PilOptions {
                 firmware,
                 qemu,
                 progress: true,
@@ -1057,17 +1065,17 @@ fn main() -> ExitCode {
                 }
             };
             let logs = result.logs.unwrap_or_default();
-            if let Err(e) = host_sim::output::write_run(&out, &result.summary, &logs) {
+            if let Err(e) = host_sim::files::output::write_run(&out, &result.summary, &logs) {
                 eprintln!("host-sim: writing {}: {e}", out.display());
                 return ExitCode::FAILURE;
             }
             if let Some(raw) = raw
-                && let Err(e) = host_sim::raw::write(&out.join("raw.log"), &raw)
+                && let Err(e) = host_sim::wire::raw_log::write(&out.join("raw.log"), &raw)
             {
                 eprintln!("host-sim: writing {}/raw.log: {e}", out.display());
                 return ExitCode::FAILURE;
             }
-            if plots && let Err(e) = host_sim::plots::plot_run(&out, &sc.name, &logs) {
+            if plots && let Err(e) = host_sim::files::plots::plot_run(&out, &sc.name, &logs) {
                 eprintln!("host-sim: plots: {e}");
                 return ExitCode::FAILURE;
             }
@@ -1108,8 +1116,8 @@ fn replay_cmd(
             (m, est, residuals, Some(counts))
         }
         Input::Raw(r) => {
-            let log = host_sim::raw::read(r)?;
-            let (est, residuals, ticks) = host_sim::raw::replay(sc, &log)?;
+            let log = host_sim::wire::raw_log::read(r)?;
+            let (est, residuals, ticks) = host_sim::replay::raw::replay(sc, &log)?;
             println!(
                 "replayed {}: {} records, {ticks} ticks through the flight application and drivers",
                 r.display(),
@@ -1126,7 +1134,7 @@ fn replay_cmd(
         );
     }
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    host_sim::output::write_estimate(out, &sc.epoch_utc, &est)
+    host_sim::files::output::write_estimate(out, &sc.epoch_utc, &est)
         .map_err(|e| format!("{}: {e}", out.display()))?;
     let truth = truth.or_else(|| {
         let p = measurements.with_file_name("truth.csv");
@@ -1135,7 +1143,7 @@ fn replay_cmd(
     // Scored on every estimate row, as `run` scores every step; drawn at 1 Hz.
     let est_path = out.join("estimate.csv");
     let samples = match &truth {
-        Some(t) => Some(host_sim::folder::samples_from(t, &est_path, false)?),
+        Some(t) => Some(host_sim::files::folder::samples_from(t, &est_path, false)?),
         None => None,
     };
     let score = samples
@@ -1195,9 +1203,10 @@ fn replay_cmd(
         let t = truth
             .as_ref()
             .ok_or("--plots needs a truth file (--truth)")?;
-        let s = host_sim::folder::samples_from(t, &est_path, true)?;
-        host_sim::plots::plot_errors(out, &sc.name, &s).map_err(|e| e.to_string())?;
-        host_sim::plots::plot_residuals(out, &sc.name, &residuals).map_err(|e| e.to_string())?;
+        let s = host_sim::files::folder::samples_from(t, &est_path, true)?;
+        host_sim::files::plots::plot_errors(out, &sc.name, &s).map_err(|e| e.to_string())?;
+        host_sim::files::plots::plot_residuals(out, &sc.name, &residuals)
+            .map_err(|e| e.to_string())?;
     }
     println!("wrote {}/estimate.csv, replay.json", out.display());
     Ok(())

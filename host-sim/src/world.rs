@@ -3,13 +3,13 @@
 //! its start (the torques), then evaluates the environment again at its end, so the
 //! sensors of a step all see one time.
 
-use crate::astro::{self, Epoch};
-use crate::dynamics::{self, AttitudeState, Environment};
-use crate::field::{self, Dipole};
-use crate::math::{M3, V3, dcm_to_q, r1, r2, r3};
-use crate::orbit::{self, Elements, OrbitState};
-use crate::record::SimError;
+use crate::error::SimError;
 use crate::scenario::Scenario;
+use crate::truth::astro::{self, Epoch};
+use crate::truth::dynamics::{self, AttitudeState, Environment};
+use crate::truth::field::{self, Dipole};
+use crate::truth::math::{M3, V3, dcm_to_q, r1, r2, r3};
+use crate::truth::orbit::{self, Elements, OrbitState};
 
 /// Julian date of the GPS epoch, 1980-01-06T00:00:00 UTC.
 const JD_GPS_EPOCH: f64 = 2_444_244.5;

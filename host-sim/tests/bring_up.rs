@@ -9,9 +9,9 @@
 
 use flight::link::Mode;
 use flight::refs::service::OrbitSource;
-use host_sim::faults::Fault;
 use host_sim::run::{Logs, RunOptions, run};
 use host_sim::scenario::Scenario;
+use host_sim::scenario::faults::Fault;
 
 /// `thesis-4` for `duration_s`, changed by `edit`, seed 1, with logs.
 fn fly(duration_s: f64, edit: impl FnOnce(&mut Scenario)) -> Logs {

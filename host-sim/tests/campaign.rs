@@ -1,7 +1,7 @@
 //! The fault campaign, short: one seed, every case, with what the flight software must
 //! do under each fault.
 
-use host_sim::campaign::{Row, TUMBLE, TUMBLE_CLIPPED, campaign, cases};
+use host_sim::campaigns::fault_campaign::{Row, TUMBLE, TUMBLE_CLIPPED, campaign, cases};
 use host_sim::scenario::Scenario;
 
 fn row<'a>(rows: &'a [Row], name: &str) -> &'a Row {

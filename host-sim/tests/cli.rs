@@ -266,14 +266,24 @@ fn characterize_reads_an_adis16405_burst_capture() {
 fn a_run_shorter_than_the_scoring_start_says_nothing_was_scored_and_why() {
     let dir = std::env::temp_dir().join(format!("host-sim-unscored-{}", std::process::id()));
     let d = dir.to_str().expect("utf-8 path");
-    let args = ["run", "--scenario", "thesis-4", "--duration", "120", "--force"];
+    let args = [
+        "run",
+        "--scenario",
+        "thesis-4",
+        "--duration",
+        "120",
+        "--force",
+    ];
     let (ok, text) = host_sim(&[&args[..], &["--out", d]].concat());
     assert!(ok, "{text}");
     assert!(
         text.contains("nothing scored: the run ends at 120 s, before scoring starts at 1000 s"),
         "{text}"
     );
-    assert!(!text.contains("NaN") && !text.contains("max error"), "{text}");
+    assert!(
+        !text.contains("NaN") && !text.contains("max error"),
+        "{text}"
+    );
     let summary = std::fs::read_to_string(dir.join("summary.json")).expect("summary");
     let json: serde_json::Value = serde_json::from_str(&summary).expect("json");
     assert_eq!(json["scored_steps"], 0);
@@ -283,6 +293,9 @@ fn a_run_shorter_than_the_scoring_start_says_nothing_was_scored_and_why() {
     assert!(ok && !text.contains("nothing scored"), "{text}");
     let summary = std::fs::read_to_string(dir.join("summary.json")).expect("summary");
     let json: serde_json::Value = serde_json::from_str(&summary).expect("json");
-    assert!(json["scored_steps"].as_u64().is_some_and(|n| n > 2000), "{summary}");
+    assert!(
+        json["scored_steps"].as_u64().is_some_and(|n| n > 2000),
+        "{summary}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

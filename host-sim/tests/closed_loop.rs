@@ -212,8 +212,8 @@ fn field_model_mismatch_is_caught_by_the_gate() {
     // by degrees, far beyond the magnetometer's 0.2° noise. The innovation gate must
     // refuse them and the star tracker keep the attitude.
     let mut sc = Scenario::built_in("thesis-4").unwrap();
-    sc.field.truth = host_sim::field::FieldModel::Wmm;
-    sc.field.flight = host_sim::field::FieldModel::Dipole;
+    sc.field.truth = host_sim::truth::field::FieldModel::Wmm;
+    sc.field.flight = host_sim::truth::field::FieldModel::Dipole;
     sc.duration_s = Some(1500.0);
     let s = fly(&sc, 2);
     println!(
@@ -240,7 +240,7 @@ fn short_monte_carlo_passes_its_consistency_tests() {
     sc.duration_s = Some(1500.0);
     sc.metrics_from_s = 500.0;
     sc.filter.initial_error_deg = 2.0;
-    let mc = host_sim::montecarlo::monte_carlo(&sc, 20, 42, 20, false).unwrap();
+    let mc = host_sim::campaigns::montecarlo::monte_carlo(&sc, 20, 42, 20, false).unwrap();
     let a = &mc.aggregate;
     for t in &a.tests {
         println!(
@@ -271,9 +271,9 @@ fn short_monte_carlo_passes_its_consistency_tests() {
         );
     }
     // Deterministic for a master seed; different for another.
-    let again = host_sim::montecarlo::monte_carlo(&sc, 3, 42, 20, false).unwrap();
+    let again = host_sim::campaigns::montecarlo::monte_carlo(&sc, 3, 42, 20, false).unwrap();
     assert_eq!(again.runs[0].rms_deg, mc.runs[0].rms_deg);
-    let other = host_sim::montecarlo::monte_carlo(&sc, 1, 43, 20, false).unwrap();
+    let other = host_sim::campaigns::montecarlo::monte_carlo(&sc, 1, 43, 20, false).unwrap();
     assert_ne!(other.runs[0].rms_deg, mc.runs[0].rms_deg);
 }
 

@@ -7,8 +7,8 @@ use std::rc::Rc;
 
 use embedded_hal::spi::{Operation, SpiDevice};
 use flight::ports::{AdisImu, AdisSetup, Fault, GYRO_JUMP_REBASE, Imu};
-use host_sim::devices::rng_for;
-use host_sim::record::NoDelay;
+use host_sim::noise::{Stream, rng_for};
+use host_sim::wire::NoDelay;
 use host_sim::wire::ProtocolLog;
 use host_sim::wire::adis::{AdisDevice, AdisFeed, AdisInputs};
 use sensor_drivers::adis16405::{Calibration, GyroRange, Timing};
@@ -36,7 +36,7 @@ fn imu() -> (
 ) {
     let feed = Rc::new(RefCell::new(AdisFeed::default()));
     let log = ProtocolLog::default();
-    let dev = AdisDevice::new(feed.clone(), log.clone(), rng_for(1, 10));
+    let dev = AdisDevice::new(feed.clone(), log.clone(), rng_for(1, Stream::ImuDevice));
     let mut imu = AdisImu::new(dev, NoDelay, Timing::default(), setup());
     imu.start().expect("start");
     (imu, feed, log)
@@ -204,7 +204,7 @@ fn miso_bit_errors_never_pass_a_gross_value() {
 fn the_adis_model_refuses_what_the_datasheet_has_no_frame_for() {
     let feed = Rc::new(RefCell::new(AdisFeed::default()));
     let log = ProtocolLog::default();
-    let mut dev = AdisDevice::new(feed, log.clone(), rng_for(1, 10));
+    let mut dev = AdisDevice::new(feed, log.clone(), rng_for(1, Stream::ImuDevice));
     // A correct register read: two frames.
     dev.write(&[0x56, 0x00]).expect("read frame");
     let mut rx = [0u8; 2];

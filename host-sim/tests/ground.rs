@@ -34,7 +34,7 @@ fn the_aem_export_reads_back_as_the_estimate() {
     ]);
     assert!(ok && said.contains("2 segments"), "{said}");
     let text = std::fs::read_to_string(&aem).expect("written");
-    let parsed = host_sim::aem::parse(&text).expect("parses");
+    let parsed = host_sim::files::aem::parse(&text).expect("parses");
     assert_eq!(parsed.header[0], ("CCSDS_AEM_VERS".into(), "1.0".into()));
     for (name, (meta, rows)) in ["estimate.csv", "truth.csv"].iter().zip(&parsed.segments) {
         let get = |k: &str| meta.iter().find(|(a, _)| a == k).map(|(_, v)| v.as_str());
@@ -42,7 +42,7 @@ fn the_aem_export_reads_back_as_the_estimate() {
         assert_eq!(get("REF_FRAME_B"), Some("SC_BODY_1"));
         assert_eq!(get("ATTITUDE_DIR"), Some("A2B"));
         assert_eq!(get("QUATERNION_TYPE"), Some("LAST"));
-        let (epoch, want) = host_sim::aem::read_run_csv(&dir.join(name)).expect("csv");
+        let (epoch, want) = host_sim::files::aem::read_run_csv(&dir.join(name)).expect("csv");
         assert_eq!(rows.len(), want.len(), "{name}");
         for ((e, q), (t, qw)) in rows.iter().zip(&want) {
             let dt = (e.jd() - epoch.plus(*t).jd()) * 86_400.0;
@@ -54,9 +54,9 @@ fn the_aem_export_reads_back_as_the_estimate() {
     }
     // Truncated: ends inside the data block.
     let cut: String = text.lines().take(40).collect::<Vec<_>>().join("\n");
-    assert!(host_sim::aem::parse(&cut).is_err());
+    assert!(host_sim::files::aem::parse(&cut).is_err());
     let bad = text.replacen("DATA_START\n", "DATA_START\nnot a row\n", 1);
-    let e = host_sim::aem::parse(&bad).expect_err("refused");
+    let e = host_sim::files::aem::parse(&bad).expect_err("refused");
     assert!(e.contains("fields"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -86,7 +86,7 @@ fn plot_redraws_a_run_from_its_files() {
     for f in ["attitude_error.png", "bias_error.png", "covariance.png"] {
         assert!(dir.join(f).exists(), "{f}");
     }
-    let from_files = host_sim::folder::samples(&dir).expect("samples");
+    let from_files = host_sim::files::folder::samples(&dir).expect("samples");
     let sc = host_sim::scenario::Scenario::built_in("thesis-3")
         .expect("built-in")
         .with_duration(Some(600.0));

@@ -5,9 +5,10 @@
 
 use std::path::Path;
 
-use host_sim::pil::{self, Comparison, InstructionStats, PilOptions};
+use host_sim::campaigns::pil::{Comparison, InstructionStats};
 use host_sim::run::{RunOptions, run};
 use host_sim::scenario::Scenario;
+use host_sim::spacecraft::pil::{self, PilOptions};
 
 #[test]
 fn firmware_under_qemu_flies_as_the_host_build_does() {
@@ -27,7 +28,7 @@ fn firmware_under_qemu_flies_as_the_host_build_does() {
         log: true,
         series_every: 0,
     };
-    let board = pil::run(&sc, opts, &PilOptions::default()).expect("PIL run");
+    let board = host_sim::campaigns::pil::run(&sc, opts, &PilOptions::default()).expect("PIL run");
     let host = run(&sc, opts).expect("host run");
 
     // The acceptance checks: RMS within the margin, every tick inside the instruction
@@ -163,7 +164,7 @@ fn the_board_link_runs_over_serial_ports() {
         serial: Some(ports),
         ..PilOptions::default()
     };
-    let board = pil::run(&sc, opts, &serial);
+    let board = host_sim::campaigns::pil::run(&sc, opts, &serial);
     let mut monitor = go.join().expect("monitor thread");
     let _ = monitor.write_all(b"quit\n");
     let _ = qemu.wait();

@@ -3,7 +3,7 @@
 use host_sim::run::{RunOptions, run};
 use host_sim::scenario::Scenario;
 
-fn mean_error_deg(series: &[host_sim::record::Sample], from: f64) -> [f64; 3] {
+fn mean_error_deg(series: &[host_sim::run::record::Sample], from: f64) -> [f64; 3] {
     let s: Vec<_> = series.iter().filter(|x| x.t >= from).collect();
     let n = s.len() as f64;
     core::array::from_fn(|i| {
@@ -58,14 +58,14 @@ fn dispersion_draws_the_mission_not_one_trajectory() {
     sc.dispersion.random_attitude = true;
     sc.dispersion.rate_span_deg_s = 0.5;
     sc.validate().expect("valid");
-    let e0 = host_sim::astro::Epoch::parse(&sc.epoch_utc)
+    let e0 = host_sim::truth::astro::Epoch::parse(&sc.epoch_utc)
         .expect("epoch")
         .jd();
     let n = 4000;
     let (mut days, mut angle, mut raan_abs, mut rate_abs) = (0.0, 0.0, 0.0, 0.0);
     for seed in 0..n {
         let d = sc.dispersed(seed).expect("dispersed");
-        let jd = host_sim::astro::Epoch::parse(&d.epoch_utc)
+        let jd = host_sim::truth::astro::Epoch::parse(&d.epoch_utc)
             .expect("reads back")
             .jd();
         assert!((0.0..=365.0 + 1e-6).contains(&(jd - e0)));
@@ -73,7 +73,9 @@ fn dispersion_draws_the_mission_not_one_trajectory() {
         assert!(d.orbit.raan_deg.abs() <= 90.0);
         raan_abs += d.orbit.raan_deg.abs() / n as f64;
         let [yaw, pitch, roll] = d.attitude.euler_321_deg.map(f64::to_radians);
-        let a = host_sim::math::r1(roll) * host_sim::math::r2(pitch) * host_sim::math::r3(yaw);
+        let a = host_sim::truth::math::r1(roll)
+            * host_sim::truth::math::r2(pitch)
+            * host_sim::truth::math::r3(yaw);
         angle += ((a.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos() / n as f64;
         let w = d.attitude.rate_rad_s.expect("rate drawn");
         assert!(w.iter().all(|x| x.abs() <= 0.5f64.to_radians()));
@@ -89,7 +91,7 @@ fn dispersion_draws_the_mission_not_one_trajectory() {
     );
     assert!((rate_abs - 0.25).abs() < 0.01, "mean |rate| {rate_abs}");
     // Four dispersed runs fly, each with its own geometry in its summary.
-    let mc = host_sim::montecarlo::monte_carlo(&sc, 4, 9, 20, false).expect("set");
+    let mc = host_sim::campaigns::montecarlo::monte_carlo(&sc, 4, 9, 20, false).expect("set");
     assert!(
         mc.aggregate.failures.is_empty(),
         "{:?}",
@@ -119,7 +121,7 @@ fn the_eclipse_column_matches_the_shadow_geometry() {
     let logs = r.logs.expect("logs");
     let n = logs.truth.len() as f64;
     let frac = logs.truth.iter().filter(|t| t.eclipse).count() as f64 / n;
-    let re = host_sim::orbit::RE;
+    let re = host_sim::truth::orbit::RE;
     let want = (re / (re + 500e3)).asin() / std::f64::consts::PI;
     assert!(
         (frac - want).abs() < 0.002,
@@ -168,7 +170,7 @@ fn the_onboard_field_error_is_reported_along_the_orbit() {
 }
 
 /// Earth albedo on the sun sensors (the model itself is checked against a Lambert
-/// sphere's closed form in `host_sim::albedo`): off, the sensors see the Sun alone;
+/// sphere's closed form in `host_sim::truth::albedo`): off, the sensors see the Sun alone;
 /// with ρ = 0.3 at 500 km the Earth, up to ρ(R/r)² ≈ 0.26 of the Sun's light, pulls the
 /// readings by degrees, and the sun-and-magnetometer filter of thesis-3 loses accuracy.
 #[test]
@@ -382,12 +384,12 @@ fn gyro_sample_jitter_adds_rate_times_interval_noise() {
 #[test]
 fn thesis_3_monte_carlo_is_consistent_over_time() {
     let sc = Scenario::built_in("thesis-3").expect("built-in");
-    let every = host_sim::montecarlo::sample_every(&sc);
-    let mc = host_sim::montecarlo::monte_carlo(&sc, 100, 1, every, false).expect("set");
+    let every = host_sim::campaigns::montecarlo::sample_every(&sc);
+    let mc = host_sim::campaigns::montecarlo::monte_carlo(&sc, 100, 1, every, false).expect("set");
     let a = &mc.aggregate;
     assert!(a.failures.is_empty(), "{:?}", a.failures);
     // The band of a mean of 100 runs × 3 dof, as `montecarlo` tests it.
-    let (lo, hi) = host_sim::montecarlo::chi2_mean_band(300.0);
+    let (lo, hi) = host_sim::campaigns::montecarlo::chi2_mean_band(300.0);
     let (lo, hi) = (3.0 * lo, 3.0 * hi);
     assert!(
         a.nees_att_mean > lo && a.nees_att_mean < hi,

@@ -22,7 +22,7 @@ fn replays_exactly(sc: &Scenario, tag: &str) {
     let logs = r.logs.expect("logs");
     let dir = std::env::temp_dir().join(format!("host-sim-replay-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    host_sim::output::write_run(&dir, &r.summary, &logs).expect("written");
+    host_sim::files::output::write_run(&dir, &r.summary, &logs).expect("written");
     let rec =
         host_sim::replay::read_measurements(&dir.join("measurements.csv"), sc).expect("read back");
     let (est, residuals, counts) = host_sim::replay::replay(sc, &rec).expect("replay");
@@ -172,8 +172,9 @@ fn replay_scores_against_truth_and_refuses_bad_rows() {
 /// bytes), and a changed request is refused with its line.
 #[test]
 fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
-    use host_sim::faults::Fault;
-    use host_sim::raw::{self, Stream};
+    use host_sim::replay::raw::replay;
+    use host_sim::scenario::faults::Fault;
+    use host_sim::wire::raw_log::{self as raw, Stream};
     let mut sc = Scenario::built_in("thesis-4")
         .expect("built-in")
         .with_duration(Some(400.0));
@@ -213,7 +214,7 @@ fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
     )
     .expect("run");
     let want = r.logs.expect("logs").est;
-    let bits = |e: &host_sim::record::EstRow| {
+    let bits = |e: &host_sim::run::record::EstRow| {
         e.q.iter()
             .chain(&e.bias)
             .chain(&e.sigma)
@@ -227,7 +228,7 @@ fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
     let back = raw::read(&path).expect("read back");
     assert_eq!(back.records.len(), log.records.len());
     assert_eq!(back.mag_calibration, log.mag_calibration);
-    let (est, _, ticks) = raw::replay(&sc, &back).expect("replay");
+    let (est, _, ticks) = replay(&sc, &back).expect("replay");
     assert_eq!(ticks, 8001);
     assert_eq!(est.len(), want.len());
     for (a, b) in est.iter().zip(&want) {
@@ -242,7 +243,7 @@ fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
         .position(|r| r.stream == Stream::Adis && r.t_us >= 200_000_000 && r.rx.len() == 24)
         .expect("a burst");
     changed.records[k].rx[3] ^= 0x40;
-    let (est2, _, _) = raw::replay(&sc, &changed).expect("replay");
+    let (est2, _, _) = replay(&sc, &changed).expect("replay");
     let first = est2
         .iter()
         .zip(&want)
@@ -261,7 +262,7 @@ fn a_raw_byte_log_replays_through_the_drivers_bit_for_bit() {
         .position(|r| r.stream == Stream::Nsp && r.t_us >= 100_000_000)
         .expect("an exchange");
     wrong.records[k].tx[1] ^= 0x01;
-    let e = raw::replay(&sc, &wrong).expect_err("refused");
+    let e = replay(&sc, &wrong).expect_err("refused");
     assert!(
         e.contains(&format!("line {}", wrong.records[k].line)),
         "{e}"

@@ -1,7 +1,9 @@
 //! A Monte Carlo flown in shards and merged gives the files of the same set flown on
 //! one machine, byte for byte; a merge with a shard missing or given twice is refused.
 
-use host_sim::montecarlo::{Partial, Shard, merge, monte_carlo_on, run_shard, sample_every};
+use host_sim::campaigns::montecarlo::{
+    Partial, Shard, merge, monte_carlo_on, run_shard, sample_every,
+};
 use host_sim::scenario::Scenario;
 
 fn scenario() -> Scenario {
@@ -36,8 +38,8 @@ fn shards_merged_equal_the_unsharded_set() {
     let mc = monte_carlo_on(&sc, runs as usize, seed, sample_every(&sc), Some(2), false)
         .expect("unsharded");
     assert_eq!(mc.aggregate.runs, 7);
-    host_sim::montecarlo::write(&one, &mc).expect("write");
-    host_sim::plots::plot_mc(&one, &mc).expect("plots");
+    host_sim::campaigns::montecarlo::write(&one, &mc).expect("write");
+    host_sim::files::plots::plot_mc(&one, &mc).expect("plots");
 
     // Three shards of 7 runs: 2 + 2 + 3, on one thread each, written and read back.
     let mut parts = Vec::new();
@@ -50,8 +52,8 @@ fn shards_merged_equal_the_unsharded_set() {
     let lens: Vec<usize> = parts.iter().map(|p| p.outcomes.len()).collect();
     assert_eq!(lens, [3, 2, 2]);
     let m = merge(parts.clone()).expect("merge");
-    host_sim::montecarlo::write(&merged, &m).expect("write merged");
-    host_sim::plots::plot_mc(&merged, &m).expect("plots");
+    host_sim::campaigns::montecarlo::write(&merged, &m).expect("write merged");
+    host_sim::files::plots::plot_mc(&merged, &m).expect("plots");
     for ((name, a), (_, b)) in files(&one).iter().zip(files(&merged)) {
         assert!(
             *a == b,

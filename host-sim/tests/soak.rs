@@ -1,7 +1,7 @@
 //! The soak's bookkeeping on a short flight: "days" of 400 s.
 
+use host_sim::campaigns::soak::soak_periods;
 use host_sim::scenario::Scenario;
-use host_sim::soak::soak_periods;
 
 #[test]
 fn daily_figures_add_up_to_the_run_and_the_filter_stays_sound() {

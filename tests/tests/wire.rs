@@ -4,8 +4,8 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 
-use host_sim::devices::rng_for;
-use host_sim::run::NoDelay;
+use host_sim::noise::{Stream, rng_for};
+use host_sim::wire::NoDelay;
 use host_sim::wire::ProtocolLog;
 use host_sim::wire::adis::{AdisDevice, AdisFeed, AdisInputs};
 use host_sim::wire::nsp::NspUart;
@@ -19,7 +19,11 @@ use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConf
 fn adis16405_round_trip_within_one_lsb_in_every_range() {
     let feed = Rc::new(RefCell::new(AdisFeed::default()));
     let mut imu = Adis16405::new(
-        AdisDevice::new(feed.clone(), ProtocolLog::default(), rng_for(1, 10)),
+        AdisDevice::new(
+            feed.clone(),
+            ProtocolLog::default(),
+            rng_for(1, Stream::ImuDevice),
+        ),
         NoDelay,
         Timing::default(),
     )

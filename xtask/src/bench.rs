@@ -298,25 +298,6 @@ fn first_line(cmd: &mut Command) -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-/// Parse the `<!-- counts … -->` block of a BENCHMARKS.md.
-pub(crate) fn committed(text: &str) -> BTreeMap<String, u64> {
-    let mut m = BTreeMap::new();
-    let mut inside = false;
-    for line in text.lines() {
-        if line.starts_with("<!-- counts") {
-            inside = true;
-        } else if line.starts_with("-->") {
-            inside = false;
-        } else if inside
-            && let Some((k, v)) = line.split_once(' ')
-            && let Ok(v) = v.parse()
-        {
-            m.insert(k.to_string(), v);
-        }
-    }
-    m
-}
-
 /// Every figure: instruction counts per target (`m4.flight.step_mean`, …), stack and
 /// sizes.
 fn measure() -> Result<BTreeMap<String, u64>, String> {
@@ -360,7 +341,7 @@ pub fn bench(check: bool) -> Result<(), String> {
     let now = measure()?;
     if check {
         let text = fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let old = committed(&text);
+        let old = crate::benchmarks_md::committed(&text);
         if old.is_empty() {
             return Err("BENCHMARKS.md has no counts block".into());
         }
@@ -395,7 +376,7 @@ pub fn bench(check: bool) -> Result<(), String> {
     // The flight image's section is `qemu-flight --write`'s: kept as it is.
     if let Some(block) = fs::read_to_string(&path)
         .ok()
-        .and_then(|t| crate::qemu_flight::section_of(&t).map(str::to_string))
+        .and_then(|t| crate::benchmarks_md::section_of(&t).map(str::to_string))
     {
         md.push('\n');
         md.push_str(&block);

@@ -1,5 +1,7 @@
 //! `cargo xtask <task>`: project tasks that take more than one cargo command.
 //!
+//! - `layers`: no import circle between the source files of any crate, and
+//!   `host-sim`'s modules importing only the layers below them ([`layers`]).
 //! - `size`: flash and static RAM of `ekf-core` (and `sensor-drivers`) compiled for
 //!   `thumbv7em-none-eabihf`, `thumbv6m-none-eabi` and `msp430-none-elf` (nightly,
 //!   `-Z build-std=core`), measured with `llvm-size` on the library's object code
@@ -20,7 +22,9 @@
 //!   committed corpus (nightly, `cargo install cargo-fuzz`), a table of executions.
 
 mod bench;
+mod benchmarks_md;
 mod fuzz;
+mod layers;
 mod qemu_flight;
 
 use std::path::{Path, PathBuf};
@@ -29,6 +33,7 @@ use std::process::{Command, ExitCode};
 fn main() -> ExitCode {
     let task = std::env::args().nth(1);
     let result = match task.as_deref() {
+        Some("layers") => layers::layers(),
         Some("size") => size(),
         Some("qemu") => qemu(),
         Some("qemu-flight") => qemu_flight::qemu_flight(std::env::args().any(|a| a == "--write")),
@@ -44,7 +49,7 @@ fn main() -> ExitCode {
         }
         _ => {
             eprintln!(
-                "usage: cargo xtask <size|qemu|qemu-flight [--write]|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack (--write: its figures into BENCHMARKS.md)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
+                "usage: cargo xtask <layers|size|qemu|qemu-flight [--write]|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  layers         no import circle in any crate; host-sim imports only lower layers (the order of src/lib.rs)\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack (--write: its figures into BENCHMARKS.md)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
             );
             return ExitCode::from(2);
         }

@@ -18,6 +18,7 @@
 //! must be the top of SRAM (`_stack_start`), and the stack painted at reset
 //! (cortex-m-rt's `paint-stack`) shows the deepest the stack went.
 
+use crate::benchmarks_md::{BEGIN, END};
 use std::io::Write as _;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -279,16 +280,6 @@ fn count(hay: &[u8], needle: &[u8]) -> usize {
     hay.windows(needle.len()).filter(|w| *w == needle).count()
 }
 
-const BEGIN: &str = "<!-- flight-image -->";
-const END: &str = "<!-- /flight-image -->";
-
-/// The flight image's section of a BENCHMARKS.md, markers included.
-pub fn section_of(text: &str) -> Option<&str> {
-    let a = text.find(BEGIN)?;
-    let b = text[a..].find(END)? + a + END.len();
-    Some(&text[a..b])
-}
-
 /// The section for these figures; `step` the worst stack of a filter step on
 /// Cortex-M4F, from BENCHMARKS.md's counts.
 fn section(sp: u32, region: u32, used: u32, worst_tick_us: u32, step: u64) -> String {
@@ -312,12 +303,12 @@ fn section(sp: u32, region: u32, used: u32, worst_tick_us: u32, step: u64) -> St
 fn write_section(sp: u32, region: u32, used: u32, worst_tick_us: u32) -> Result<(), String> {
     let path = crate::root().join("BENCHMARKS.md");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let step = crate::bench::committed(&text)
+    let step = crate::benchmarks_md::committed(&text)
         .get("m4.stack_step")
         .copied()
         .ok_or("BENCHMARKS.md has no m4.stack_step")?;
     let block = &section(sp, region, used, worst_tick_us, step);
-    let out = match section_of(&text) {
+    let out = match crate::benchmarks_md::section_of(&text) {
         Some(old) => text.replacen(old, block, 1),
         None => format!("{}\n\n{block}\n", text.trim_end()),
     };

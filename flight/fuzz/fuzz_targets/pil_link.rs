@@ -5,7 +5,7 @@
 #![no_main]
 
 use flight::app::FlightApp;
-use flight::pil::{Done, PilConfig, Reader, Tick, spi_ops};
+use pil_protocol::{Done, PilConfig, Reader, Tick, spi_ops};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

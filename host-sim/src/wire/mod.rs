@@ -8,6 +8,7 @@
 pub mod adis;
 pub mod gps;
 pub mod nsp;
+pub mod raw_log;
 pub mod ss411;
 pub mod star;
 pub mod uart;
@@ -18,7 +19,7 @@ use std::rc::Rc;
 /// What the device models saw that a correct driver never sends: an SPI operation the
 /// ADIS16405 protocol has no place for, an NSP command a device does not implement, a
 /// frame to an address nobody on the bus has. Shared by every device of a run; the
-/// run fails with the first entry ([`crate::record::SimError::Protocol`]), so a driver
+/// run fails with the first entry ([`crate::error::SimError::Protocol`]), so a driver
 /// that starts sending something unexpected fails its tests instead of being ignored.
 #[derive(Debug, Clone, Default)]
 pub struct ProtocolLog(Rc<RefCell<Vec<String>>>);
@@ -74,4 +75,12 @@ impl<D: embedded_hal::spi::SpiDevice> embedded_hal::spi::SpiDevice for Shared<D>
     ) -> Result<(), Self::Error> {
         self.0.borrow_mut().transaction(ops)
     }
+}
+
+/// A delay that does nothing: the simulated devices answer at once.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoDelay;
+
+impl embedded_hal::delay::DelayNs for NoDelay {
+    fn delay_ns(&mut self, _ns: u32) {}
 }

@@ -110,12 +110,12 @@ impl Responder for NspBus {
     }
 }
 
-/// Bus faults while active ([`crate::faults::Fault::on_nsp_bus`]): bit errors, lost,
+/// Bus faults while active ([`crate::scenario::faults::Fault::on_nsp_bus`]): bit errors, lost,
 /// duplicated, split and late replies, replies from the wrong address.
 #[derive(Debug)]
 pub struct BusNoise {
     /// The faults (others are ignored).
-    pub faults: Vec<crate::faults::Fault>,
+    pub faults: Vec<crate::scenario::faults::Fault>,
     /// Simulation time, s, kept by the instruments.
     pub clock: std::rc::Rc<std::cell::Cell<f64>>,
     /// The noise's own random stream.
@@ -130,7 +130,7 @@ pub struct BusNoise {
 
 impl BusNoise {
     /// The largest value `of` gives among the faults active now (0 when none).
-    fn active_max(&self, of: impl Fn(&crate::faults::Fault) -> Option<f64>) -> f64 {
+    fn active_max(&self, of: impl Fn(&crate::scenario::faults::Fault) -> Option<f64>) -> f64 {
         let t = self.clock.get();
         self.faults
             .iter()
@@ -141,19 +141,21 @@ impl BusNoise {
 
     fn ber(&self) -> f64 {
         self.active_max(|f| match f {
-            crate::faults::Fault::UartBitFlips { ber, .. } => Some(*ber),
+            crate::scenario::faults::Fault::UartBitFlips { ber, .. } => Some(*ber),
             _ => None,
         })
     }
 
     /// Draw whether the fault `which` picks out hits this reply.
-    fn hits(&mut self, which: impl Fn(&crate::faults::Fault) -> Option<f64>) -> bool {
+    fn hits(&mut self, which: impl Fn(&crate::scenario::faults::Fault) -> Option<f64>) -> bool {
         let p = self.active_max(which);
         p > 0.0 && rand::Rng::gen_bool(&mut self.rng, p)
     }
 
     fn split(&self) -> bool {
-        self.active_max(|f| matches!(f, crate::faults::Fault::NspSplit { .. }).then_some(1.0)) > 0.0
+        self.active_max(|f| {
+            matches!(f, crate::scenario::faults::Fault::NspSplit { .. }).then_some(1.0)
+        }) > 0.0
     }
 
     /// Flip each bit of `b` with the active bit-error rate.
@@ -290,7 +292,7 @@ impl<R: Responder> NspUart<R> {
             push_frame(&mut self.rx, req.src, req.dest, mcf, &data);
             return;
         };
-        use crate::faults::Fault as F;
+        use crate::scenario::faults::Fault as F;
         if n.hits(|f| match f {
             F::NspDrop { probability, .. } => Some(*probability),
             _ => None,

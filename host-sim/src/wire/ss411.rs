@@ -43,7 +43,7 @@ pub struct Ss411Device {
 #[derive(Debug)]
 pub struct SunErrors {
     /// Fixed spatial error of the detector.
-    pub map: crate::sensors::SpatialError,
+    pub map: crate::noise::SpatialError,
     /// White noise per axis, rad.
     pub white_rad: f64,
     /// The noise source.
@@ -82,10 +82,10 @@ impl Responder for Ss411Device {
             (APP_COMMAND, [0x00, 0x4F]) => {
                 let mut m = *self.scene.borrow();
                 if let Some(e) = self.errors.as_mut() {
-                    let white = crate::sensors::randn3(&mut e.rng) * e.white_rad;
+                    let white = crate::noise::randn3(&mut e.rng) * e.white_rad;
                     m.sun_s = e
                         .map
-                        .apply(&crate::math::V3::from(m.sun_s), (white.x, white.y))
+                        .apply(&crate::truth::math::V3::from(m.sun_s), (white.x, white.y))
                         .into();
                 }
                 self.measured = Some(m);

@@ -1,0 +1,490 @@
+//! The fault campaign: every fault of [`crate::scenario::faults`] (and a 180° start) flown on
+//! `thesis-4` over several seeds, each run scored for its worst RMS and largest
+//! error, the measurements gated, the frames and readings the application refused,
+//! its filter re-initialisations, the time the error took to come back inside 3σ once
+//! the fault ended, and any panic or non-finite number.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use serde::Serialize;
+
+use crate::error::SimError;
+use crate::run::record::RunOptions;
+use crate::run::{Observer, StepView, run_observed};
+use crate::scenario::Scenario;
+use crate::scenario::faults::Fault;
+
+/// One campaign entry: a name and the scenario changes it makes.
+#[derive(Debug, Clone)]
+pub struct Case {
+    /// Name in the table.
+    pub name: String,
+    /// The faults.
+    pub faults: Vec<Fault>,
+    /// Initial attitude error bound, deg (0: the scenario's).
+    pub initial_error_deg: f64,
+    /// When the fault ends, s (recovery is timed from here).
+    pub ends_s: f64,
+    /// Initial body rate, °/s (absent: the scenario's).
+    pub rate_deg_s: Option<[f64; 3]>,
+}
+
+/// The error counts as recovered once it has stayed inside 3σ on every axis for this
+/// long, s.
+pub const RECOVERED_AFTER_S: f64 = 10.0;
+
+/// Where the campaign's faults start, s (after the filter has converged; the star
+/// tracker's outage then spans the eclipse).
+pub const FAULT_START_S: f64 = 2000.0;
+
+/// Where the sun-sensor faults start, s: sun sensor 1 has the Sun in view from about
+/// 3900 s of the `thesis-4` orbit (sensor 2 only before 1760 s).
+pub const SUN_FAULT_START_S: f64 = 4000.0;
+
+/// The tumble's initial body rate, °/s.
+pub const TUMBLE_RATE_DEG_S: [f64; 3] = [30.0, -20.0, 25.0];
+/// The tumble case's name.
+pub const TUMBLE: &str = "tumble 30 °/s";
+/// The tumble with the gyro clipping for a minute.
+pub const TUMBLE_CLIPPED: &str = "tumble 30 °/s, gyro clips at 20 °/s for 60 s";
+
+/// The campaign's cases; `d` is the fault duration used where a fault has no natural
+/// one (s).
+pub fn cases(d: f64) -> Vec<Case> {
+    let a = FAULT_START_S;
+    let w = |name: &str, f: Fault| Case {
+        name: name.into(),
+        ends_s: f.window().0 + f.window().1,
+        faults: vec![f],
+        initial_error_deg: 0.0,
+        rate_deg_s: None,
+    };
+    vec![
+        Case {
+            name: "none".into(),
+            faults: vec![],
+            initial_error_deg: 0.0,
+            ends_s: 0.0,
+            rate_deg_s: None,
+        },
+        w(
+            "star outage 30 min",
+            Fault::StarOutage {
+                start_s: a,
+                duration_s: 1800.0,
+            },
+        ),
+        w(
+            "star invalid",
+            Fault::StarInvalid {
+                start_s: a,
+                duration_s: d,
+            },
+        ),
+        w(
+            "star stuck",
+            Fault::StarStuck {
+                start_s: a,
+                duration_s: d,
+            },
+        ),
+        w(
+            "star outlier 1°",
+            Fault::StarOutlier {
+                start_s: a,
+                duration_s: d,
+                angle_deg: 1.0,
+            },
+        ),
+        w(
+            "star outlier 10°",
+            Fault::StarOutlier {
+                start_s: a,
+                duration_s: d,
+                angle_deg: 10.0,
+            },
+        ),
+        w(
+            "star outlier 180°",
+            Fault::StarOutlier {
+                start_s: a,
+                duration_s: d,
+                angle_deg: 180.0,
+            },
+        ),
+        w(
+            "star time tag +0.5 s",
+            Fault::StarTimeOffset {
+                start_s: a,
+                duration_s: d,
+                offset_s: 0.5,
+            },
+        ),
+        // Sun sensor 1 sees the Sun from about 3900 s of the thesis-4 orbit on.
+        w(
+            "sun sensor 1 dead",
+            Fault::SunDead {
+                start_s: SUN_FAULT_START_S,
+                duration_s: d,
+                sensor: 0,
+            },
+        ),
+        w(
+            "sun sensor 1 blind",
+            Fault::SunBlind {
+                start_s: SUN_FAULT_START_S,
+                duration_s: d,
+                sensor: 0,
+            },
+        ),
+        w(
+            "torquer 10 µT",
+            Fault::MagTorquer {
+                start_s: a,
+                duration_s: d,
+                offset_t: [6e-6, -6e-6, 5e-6],
+                on_s: 2.0,
+                period_s: 10.0,
+            },
+        ),
+        w(
+            "mag spikes 20 µT",
+            Fault::MagSpike {
+                start_s: a,
+                duration_s: d,
+                magnitude_t: 2e-5,
+                every_s: 7.0,
+            },
+        ),
+        w(
+            "mag axis z stuck",
+            Fault::MagStuckAxis {
+                start_s: a,
+                duration_s: d,
+                axis: 2,
+            },
+        ),
+        w(
+            "gyro bias step 0.1°/s",
+            Fault::GyroBiasStep {
+                start_s: a,
+                duration_s: 0.0,
+                step_deg_s: [0.1, -0.1, 0.05],
+            },
+        ),
+        w(
+            "NSP bit errors 1e-4",
+            Fault::UartBitFlips {
+                start_s: a,
+                duration_s: d,
+                ber: 1e-4,
+            },
+        ),
+        w(
+            "NSP replies lost 20 %",
+            Fault::NspDrop {
+                start_s: a,
+                duration_s: d,
+                probability: 0.2,
+            },
+        ),
+        w(
+            "NSP replies duplicated 20 %",
+            Fault::NspDuplicate {
+                start_s: a,
+                duration_s: d,
+                probability: 0.2,
+            },
+        ),
+        w(
+            "NSP replies split",
+            Fault::NspSplit {
+                start_s: a,
+                duration_s: d,
+            },
+        ),
+        w(
+            "NSP replies late 20 %",
+            Fault::NspLate {
+                start_s: a,
+                duration_s: d,
+                probability: 0.2,
+            },
+        ),
+        w(
+            "NSP wrong address 20 %",
+            Fault::NspWrongAddress {
+                start_s: a,
+                duration_s: d,
+                probability: 0.2,
+            },
+        ),
+        w(
+            "IMU reset, 0.2 s silent",
+            Fault::ImuReset {
+                start_s: a,
+                duration_s: 0.2,
+            },
+        ),
+        w(
+            "IMU samples missed 10 %",
+            Fault::ImuMissedReady {
+                start_s: a,
+                duration_s: d,
+                probability: 0.1,
+            },
+        ),
+        w(
+            "IMU jitter 1 ms",
+            Fault::ImuJitter {
+                start_s: a,
+                duration_s: d,
+                sigma_s: 1e-3,
+            },
+        ),
+        w(
+            "SPI bit errors 1e-4",
+            Fault::SpiBitFlips {
+                start_s: a,
+                duration_s: d,
+                ber: 1e-4,
+            },
+        ),
+        w(
+            "sun sensor 1 albedo 0.3",
+            Fault::SunAlbedo {
+                start_s: SUN_FAULT_START_S,
+                duration_s: d,
+                sensor: 0,
+                ratio: 0.3,
+            },
+        ),
+        // For the whole run: recovery is timed from the start of scoring.
+        Case {
+            name: "star exclusion Sun 30°, limb 20°".into(),
+            faults: vec![Fault::StarExclusion {
+                start_s: 0.0,
+                duration_s: 1e9,
+                sun_deg: 30.0,
+                earth_limb_deg: 20.0,
+            }],
+            initial_error_deg: 0.0,
+            ends_s: 0.0,
+            rate_deg_s: None,
+        },
+        Case {
+            name: TUMBLE.into(),
+            faults: vec![],
+            initial_error_deg: 0.0,
+            ends_s: 0.0,
+            rate_deg_s: Some(TUMBLE_RATE_DEG_S),
+        },
+        Case {
+            name: TUMBLE_CLIPPED.into(),
+            faults: vec![Fault::GyroSaturation {
+                start_s: a,
+                duration_s: 60.0,
+                limit_deg_s: 20.0,
+            }],
+            initial_error_deg: 0.0,
+            ends_s: a + 60.0,
+            rate_deg_s: Some(TUMBLE_RATE_DEG_S),
+        },
+        Case {
+            name: "start 180° off".into(),
+            faults: vec![],
+            initial_error_deg: 180.0,
+            ends_s: 0.0,
+            rate_deg_s: None,
+        },
+    ]
+}
+
+/// One row of the campaign table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// The case.
+    pub fault: String,
+    /// Runs flown.
+    pub runs: usize,
+    /// Worst per-axis RMS error over the runs, deg (scored from 1000 s).
+    pub worst_rms_deg: f64,
+    /// Largest error over the runs, deg.
+    pub worst_max_error_deg: f64,
+    /// Measurements gated (all sensors, all runs).
+    pub gated: u64,
+    /// Frames and readings the application refused (`Summary::rejected`, all runs).
+    pub rejected: u64,
+    /// Filter re-initialisations after the first (all runs).
+    pub reinits: u64,
+    /// Longest time from the fault's end until the error stays inside 3σ for
+    /// [`RECOVERED_AFTER_S`], s
+    /// (NaN: never within the run).
+    pub recovery_s: f64,
+    /// Runs that panicked.
+    pub panics: usize,
+    /// Scored steps with a non-finite error, quaternion or covariance.
+    pub nan: u64,
+}
+
+/// Watches one run: non-finite steps and the recovery after `ends_s`.
+struct Watch {
+    ends_s: f64,
+    nan: u64,
+    inside_since: Option<f64>,
+    recovered_at: Option<f64>,
+}
+
+impl Observer for Watch {
+    fn step(&mut self, v: &StepView<'_>) {
+        let finite = v.err.iter().all(|x| x.is_finite())
+            && v.q.iter().all(|x| x.is_finite())
+            && v.p.iter().flatten().all(|x| x.is_finite());
+        if !finite {
+            self.nan += 1;
+            self.inside_since = None;
+            return;
+        }
+        if v.t < self.ends_s || self.recovered_at.is_some() {
+            return;
+        }
+        let inside = (0..3).all(|i| v.err[i].abs() <= 3.0 * f64::from(v.p[i][i]).sqrt());
+        match (inside, self.inside_since) {
+            (true, None) => self.inside_since = Some(v.t),
+            (true, Some(s)) if v.t - s >= RECOVERED_AFTER_S => self.recovered_at = Some(s),
+            (false, _) => self.inside_since = None,
+            _ => {}
+        }
+    }
+}
+
+/// Fly every case over `seeds` seeds of `base` (its duration as set); `progress`
+/// prints each case as it ends.
+pub fn campaign(
+    base: &Scenario,
+    cases: &[Case],
+    seeds: u64,
+    progress: bool,
+) -> Result<Vec<Row>, SimError> {
+    let mut rows = Vec::new();
+    for case in cases {
+        let mut sc = base.clone();
+        sc.faults = case.faults.clone();
+        if case.initial_error_deg > 0.0 {
+            sc.filter.initial_error_deg = case.initial_error_deg;
+        }
+        if let Some(r) = case.rate_deg_s {
+            sc.attitude.rate_rad_s = Some(r.map(f64::to_radians));
+        }
+        sc.validate().map_err(SimError::Scenario)?;
+        let mut row = Row {
+            fault: case.name.clone(),
+            runs: 0,
+            worst_rms_deg: 0.0,
+            worst_max_error_deg: 0.0,
+            gated: 0,
+            rejected: 0,
+            reinits: 0,
+            recovery_s: 0.0,
+            panics: 0,
+            nan: 0,
+        };
+        for seed in 1..=seeds {
+            let mut w = Watch {
+                ends_s: case.ends_s.max(sc.metrics_from_s),
+                nan: 0,
+                inside_since: None,
+                recovered_at: None,
+            };
+            let opts = RunOptions {
+                seed,
+                log: false,
+                series_every: 0,
+            };
+            let r = catch_unwind(AssertUnwindSafe(|| run_observed(&sc, opts, Some(&mut w))));
+            row.runs += 1;
+            let Ok(r) = r else {
+                row.panics += 1;
+                continue;
+            };
+            let r = r?;
+            let s = &r.summary;
+            row.worst_rms_deg = s.rms_deg.iter().fold(row.worst_rms_deg, |a, &b| a.max(b));
+            row.worst_max_error_deg = row.worst_max_error_deg.max(s.max_error_deg);
+            row.gated += u64::from(s.gated.star + s.gated.sun1 + s.gated.sun2 + s.gated.mag);
+            row.rejected += s.rejected;
+            row.reinits += u64::from(s.filter_inits.saturating_sub(1));
+            row.nan += w.nan;
+            let rec = w.recovered_at.map_or(f64::NAN, |t| (t - w.ends_s).max(0.0));
+            row.recovery_s = if row.recovery_s.is_nan() || rec.is_nan() {
+                f64::NAN
+            } else {
+                row.recovery_s.max(rec)
+            };
+        }
+        if progress {
+            eprintln!(
+                "host-sim: campaign: {} ({} runs): worst RMS {:.4}°, max {:.3}°",
+                row.fault, row.runs, row.worst_rms_deg, row.worst_max_error_deg
+            );
+        }
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// The table as Markdown.
+pub fn markdown(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| fault | runs | worst RMS [°] | worst max error [°] | gated | rejected | re-inits | recovery [s] | panics | NaN |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        s += &format!(
+            "| {} | {} | {:.4} | {:.3} | {} | {} | {} | {} | {} | {} |\n",
+            r.fault,
+            r.runs,
+            r.worst_rms_deg,
+            r.worst_max_error_deg,
+            r.gated,
+            r.rejected,
+            r.reinits,
+            if r.recovery_s.is_nan() {
+                "—".to_string()
+            } else {
+                format!("{:.0}", r.recovery_s)
+            },
+            r.panics,
+            r.nan
+        );
+    }
+    s
+}
+
+/// Write `campaign.csv` and `campaign.md` into `dir`.
+pub fn write(dir: &std::path::Path, rows: &[Row]) -> std::io::Result<()> {
+    use std::io::Write;
+    std::fs::create_dir_all(dir)?;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("campaign.csv"))?);
+    writeln!(
+        w,
+        "fault,runs,worst_rms_deg,worst_max_error_deg,gated,rejected,reinits,recovery_s,panics,nan"
+    )?;
+    for r in rows {
+        writeln!(
+            w,
+            "{},{},{:.6},{:.6},{},{},{},{:.1},{},{}",
+            r.fault,
+            r.runs,
+            r.worst_rms_deg,
+            r.worst_max_error_deg,
+            r.gated,
+            r.rejected,
+            r.reinits,
+            r.recovery_s,
+            r.panics,
+            r.nan
+        )?;
+    }
+    w.flush()?;
+    std::fs::write(dir.join("campaign.md"), markdown(rows))
+}

@@ -1,0 +1,125 @@
+//! A run folder read back: `truth.csv` and `estimate.csv` into the samples the plots
+//! draw, so `plot DIR` redraws a run without flying it.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use crate::run::record::Sample;
+use crate::truth::math::{Q, V3, att_error};
+
+/// A CSV of numbers: the header's column names and the rows (lines starting `#`
+/// skipped). A field that is not a number is an error naming file, line and column.
+pub fn read_numbers(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut header: Option<Vec<String>> = None;
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.starts_with('#') || line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let Some(h) = &header else {
+            header = Some(f.iter().map(|s| s.to_string()).collect());
+            continue;
+        };
+        let mut row = Vec::with_capacity(h.len());
+        for (k, name) in h.iter().enumerate() {
+            let s = f.get(k).copied().unwrap_or("");
+            let v = if s.is_empty() {
+                f64::NAN
+            } else {
+                s.parse().map_err(|_| {
+                    format!(
+                        "{}:{}: column `{name}`: `{s}` is not a number",
+                        path.display(),
+                        i + 1
+                    )
+                })?
+            };
+            row.push(v);
+        }
+        rows.push(row);
+    }
+    Ok((
+        header.ok_or_else(|| format!("{}: no header line", path.display()))?,
+        rows,
+    ))
+}
+
+fn columns(header: &[String], path: &Path, names: &[&str]) -> Result<Vec<usize>, String> {
+    names
+        .iter()
+        .map(|n| {
+            header
+                .iter()
+                .position(|h| h == n)
+                .ok_or_else(|| format!("{}: no column `{n}`", path.display()))
+        })
+        .collect()
+}
+
+/// The 1 Hz samples of a run folder: the attitude error (truth against estimate, body
+/// axes), its 1σ, the bias error against the truth's effective bias, and the trace
+/// of P from the telemetered 1σ (its diagonal: the off-diagonal terms are not in the
+/// files, so the NEES is the diagonal one, Σ (error/σ)²).
+pub fn samples(dir: &Path) -> Result<Vec<Sample>, String> {
+    samples_from(&dir.join("truth.csv"), &dir.join("estimate.csv"), true)
+}
+
+/// [`samples`] from a truth file and an estimate file wherever they are: at 1 Hz when
+/// `one_hz`, else every estimate row that has a truth row.
+pub fn samples_from(tp: &Path, ep: &Path, one_hz: bool) -> Result<Vec<Sample>, String> {
+    let (tp, ep) = (tp.to_path_buf(), ep.to_path_buf());
+    let (th, tr) = read_numbers(&tp)?;
+    let (eh, er) = read_numbers(&ep)?;
+    let ti = columns(&th, &tp, &["t", "q1", "q2", "q3", "q4", "bx", "by", "bz"])?;
+    let ei = columns(
+        &eh,
+        &ep,
+        &[
+            "t", "q1", "q2", "q3", "q4", "bx", "by", "bz", "s1", "s2", "s3", "s4", "s5", "s6",
+        ],
+    )?;
+    // Truth by millisecond time tag.
+    let truth: HashMap<i64, &Vec<f64>> = tr
+        .iter()
+        .map(|r| ((r[ti[0]] * 1000.0).round() as i64, r))
+        .collect();
+    let mut out = Vec::new();
+    let mut next = f64::NEG_INFINITY;
+    for r in &er {
+        let t = r[ei[0]];
+        if one_hz && t + 1e-9 < next {
+            continue;
+        }
+        let Some(x) = truth.get(&((t * 1000.0).round() as i64)) else {
+            continue;
+        };
+        next = t.floor() + 1.0;
+        let q = |row: &Vec<f64>, idx: &[usize]| {
+            Q::from([row[idx[1]], row[idx[2]], row[idx[3]], row[idx[4]]])
+        };
+        let err = att_error(&q(x, &ti), &q(r, &ei));
+        let sigma = [r[ei[8]], r[ei[9]], r[ei[10]]];
+        let bias_sigma = [r[ei[11]], r[ei[12]], r[ei[13]]];
+        let bias_err =
+            V3::new(x[ti[5]], x[ti[6]], x[ti[7]]) - V3::new(r[ei[5]], r[ei[6]], r[ei[7]]);
+        out.push(Sample {
+            t,
+            err: err.into(),
+            sigma,
+            nees_att: (0..3).map(|k| (err[k] / sigma[k]).powi(2)).sum(),
+            bias_err: bias_err.into(),
+            bias_sigma,
+            trace_p: sigma.iter().chain(&bias_sigma).map(|s| s * s).sum(),
+        });
+    }
+    if out.is_empty() {
+        return Err(format!(
+            "{}: no estimate row matches a row of {}",
+            ep.display(),
+            tp.display()
+        ));
+    }
+    Ok(out)
+}

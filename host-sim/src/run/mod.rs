@@ -1,0 +1,597 @@
+//! The closed loop, one application tick per step: the world ([`crate::world`]) →
+//! the sensor models and wire-level devices ([`crate::instruments`]) → the flight
+//! application with the production drivers ([`crate::spacecraft::onboard`]) → its telemetry,
+//! decoded on the ground ([`crate::ground`]) → the metrics ([`crate::run::metrics`]).
+//!
+//! The attitude estimate scored, and `estimate.csv`, are what the spacecraft sent
+//! down. The consistency metrics (NEES) need the whole covariance, which telemetry
+//! does not carry; they read it from the application's filter.
+//!
+//! The spacecraft is a [`Spacecraft`]: the application compiled for the host
+//! ([`run`]) or the release firmware under QEMU ([`crate::spacecraft::pil`]); [`fly`] is the same
+//! loop for both.
+
+pub mod metrics;
+pub mod record;
+
+use std::time::Instant;
+
+use ekf_core::Measurement;
+use flight::link::Command;
+
+use crate::ground::Ground;
+use crate::instruments::{DeviceSet, Instruments};
+use crate::noise::{Stream, randn3, rng_for};
+use crate::run::metrics::Accumulator;
+use crate::scenario::Scenario;
+use crate::spacecraft::onboard;
+use crate::spacecraft::{OnHost, Spacecraft};
+use crate::truth::math::{M3, Q, V3, att_error, dcm, qexp, qmul};
+use crate::world::World;
+
+use crate::error::SimError;
+use crate::run::record::{EstRow, MeasRow, Mounting, PerSensor, TruthRow};
+/// The run's options and results, named here beside [`run`] that takes and returns them.
+pub use crate::run::record::{Logs, RunOptions, RunResult, Sample, Series, Summary};
+use crate::scenario::mounting::star_mount;
+use crate::wire::raw_log::Tapped;
+
+/// Seconds to the board's µs clock.
+fn us(t: f64) -> u64 {
+    ekf_core::time::us_from_secs(t).unwrap_or(0)
+}
+
+fn rows(m: &M3) -> [[f64; 3]; 3] {
+    core::array::from_fn(|i| core::array::from_fn(|j| m[(i, j)]))
+}
+
+/// A command the ground sends at a time.
+enum Uplink {
+    SetTime,
+    StateVector,
+}
+
+/// The ground's command plan for the scenario, in time order.
+fn uplink_plan(sc: &Scenario) -> Vec<(f64, Uplink)> {
+    let mut plan: Vec<(f64, Uplink)> = sc
+        .ground
+        .state_vector_at_s
+        .iter()
+        .map(|&t| (t, Uplink::StateVector))
+        .collect();
+    if let Some(t) = sc.ground.set_time_at_s {
+        plan.push((t, Uplink::SetTime));
+    }
+    plan.sort_by(|a, b| a.0.total_cmp(&b.0));
+    plan
+}
+
+/// The world and the instruments of a run, before a spacecraft flies them.
+pub struct Start {
+    /// The truth at t = 0.
+    pub world: World,
+    /// The instruments' drawn errors.
+    pub inst: Instruments,
+    /// The wire-level devices.
+    pub devices: DeviceSet,
+    /// Steps to fly.
+    pub n_steps: usize,
+}
+
+impl std::fmt::Debug for Start {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Start")
+            .field("t", &self.world.t)
+            .field("n_steps", &self.n_steps)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Start {
+    /// Draw `sc`'s world and instruments for `seed`.
+    pub fn new(sc: &Scenario, seed: u64) -> Result<Start, SimError> {
+        sc.validate().map_err(SimError::Scenario)?;
+        let world = World::new(sc)?;
+        let duration = sc.duration_s.unwrap_or(world.period_s);
+        let n_steps = (duration / sc.step_s).round() as usize;
+        let (inst, devices) = Instruments::new(sc, seed, &world);
+        Ok(Start {
+            world,
+            inst,
+            devices,
+            n_steps,
+        })
+    }
+}
+
+/// Run `sc` once, the application compiled for the host.
+pub fn run(sc: &Scenario, opts: RunOptions) -> Result<RunResult, SimError> {
+    run_observed(sc, opts, None)
+}
+
+/// [`run`], with `observer` shown every scored step.
+pub fn run_observed(
+    sc: &Scenario,
+    opts: RunOptions,
+    observer: Option<&mut dyn Observer>,
+) -> Result<RunResult, SimError> {
+    fly_on_host(sc, opts, observer, None)
+}
+
+/// [`run`] with the board's wire traffic recorded (the raw log, [`crate::raw`]).
+pub fn run_recorded(
+    sc: &Scenario,
+    opts: RunOptions,
+) -> Result<(RunResult, crate::wire::raw_log::RawLog), SimError> {
+    let tap: crate::wire::raw_log::Tap = std::rc::Rc::default();
+    let result = fly_on_host(sc, opts, None, Some(tap.clone()))?;
+    let log = std::rc::Rc::try_unwrap(tap)
+        .map(std::cell::RefCell::into_inner)
+        .map_err(|_| SimError::Filter("raw log still shared".into()))?;
+    Ok((result, log))
+}
+
+/// The application compiled for the host on the simulated devices, its wire traffic
+/// recorded into `tap` when given.
+fn fly_on_host(
+    sc: &Scenario,
+    opts: RunOptions,
+    observer: Option<&mut dyn Observer>,
+    tap: Option<crate::wire::raw_log::Tap>,
+) -> Result<RunResult, SimError> {
+    let Start {
+        world,
+        inst,
+        devices,
+        n_steps,
+    } = Start::new(sc, opts.seed)?;
+    let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
+    if let Some(t) = &tap {
+        t.borrow_mut().mag_calibration = Some((setup.mag_cal.matrix, setup.mag_cal.bias));
+    }
+    let bus = onboard::nsp_bus(
+        devices.suns,
+        devices.star,
+        devices.bus_noise,
+        devices.protocol.clone(),
+    );
+    let time = crate::wire::uart::SimTime::default();
+    let bus = std::cell::RefCell::new(onboard::paced_nsp(
+        Tapped::new(bus.into_inner(), tap.clone()),
+        &time,
+    ));
+    let mut imu = devices.imu;
+    imu.set_clock(time.clone());
+    let imu = crate::wire::Shared::new(Tapped::new(imu, tap.clone()));
+    let receiver = devices.gps_receiver;
+    // A flight computer on the devices, as it comes out of reset.
+    let boot = || {
+        let hw = onboard::hardware(sc, imu.handle(), &bus, setup, &time);
+        let craft = OnHost::new(onboard::app(sc)?, hw, time.clone(), receiver.clone());
+        Ok(match &tap {
+            Some(t) => craft.recording(t.clone()),
+            None => craft,
+        })
+    };
+    let resets: Vec<(u64, u64)> = sc
+        .faults
+        .iter()
+        .filter_map(|f| match f {
+            crate::scenario::faults::Fault::McuReset {
+                start_s,
+                duration_s,
+            } => Some((us(*start_s), us(start_s + duration_s))),
+            _ => None,
+        })
+        .collect();
+    if resets.is_empty() {
+        let mut craft = boot()?;
+        return fly(sc, opts, world, inst, n_steps, &mut craft, observer);
+    }
+    let mut craft = crate::spacecraft::Rebooting::new(Box::new(boot), resets)?;
+    fly(sc, opts, world, inst, n_steps, &mut craft, observer)
+}
+
+/// One scored step as the loop saw it (for long-run statistics such as the soak).
+#[derive(Debug, Clone, Copy)]
+pub struct StepView<'a> {
+    /// Time, s.
+    pub t: f64,
+    /// Attitude error of the estimate sent down, per body axis, rad.
+    pub err: V3,
+    /// The filter's attitude estimate after the tick (scalar last).
+    pub q: [f32; 4],
+    /// The filter's covariance after the tick.
+    pub p: &'a [[f32; 6]; 6],
+    /// What the ground has decoded so far.
+    pub ground: &'a Ground,
+}
+
+/// Sees every scored step of a run.
+pub trait Observer {
+    /// One scored step.
+    fn step(&mut self, v: &StepView<'_>);
+}
+
+/// Fly `craft` through `world` for `n_steps` steps and score it.
+pub fn fly(
+    sc: &Scenario,
+    opts: RunOptions,
+    mut world: World,
+    mut inst: Instruments,
+    n_steps: usize,
+    craft: &mut dyn Spacecraft,
+    mut observer: Option<&mut dyn Observer>,
+) -> Result<RunResult, SimError> {
+    let seed = opts.seed;
+    let dt = sc.step_s;
+    let mut ground = Ground::new();
+    let mut downlink: Vec<u8> = Vec::with_capacity(1024);
+    let plan = uplink_plan(sc);
+    let mut next_cmd = 0;
+    let mut rng_init = rng_for(seed, Stream::InitialEstimate);
+    let deg = std::f64::consts::PI / 180.0;
+
+    let mut logs = opts.log.then(Logs::default);
+    let mut series: Series = Vec::new();
+    let mut acc = Accumulator::default();
+    let mut initialised_at = f64::NAN;
+    let started = Instant::now();
+    let mut instructions: Vec<u32> = Vec::new();
+
+    for k in 0..=n_steps {
+        if k > 0 {
+            world.advance(dt)?;
+            inst.observe(&world, true);
+        }
+        let t = world.t;
+        let now = us(t);
+        while let Some((at, cmd)) = plan.get(next_cmd)
+            && *at <= t + 1e-9
+        {
+            let c = match cmd {
+                Uplink::SetTime => Command::SetTime {
+                    gps_s: world.gps_s(),
+                    leap_s: sc.gps.leap_s as u8,
+                },
+                Uplink::StateVector => {
+                    let (r_m, v_m_s) = inst.ground_state_vector(&world);
+                    Command::StateVector {
+                        epoch_gps_s: world.gps_s(),
+                        r_m,
+                        v_m_s,
+                    }
+                }
+            };
+            craft.uplink(&ground.command(&c));
+            next_cmd += 1;
+        }
+        if let Some(bytes) = inst.gps_bytes(&world) {
+            craft.gps(&bytes);
+        }
+        let tick = craft.tick(now, &mut downlink)?;
+        if let Some(v) = inst.protocol.first() {
+            return Err(SimError::Protocol(format!("t = {t:.2} s: {v}")));
+        }
+        let statuses = ground.status_packets;
+        ground.receive(&downlink);
+        downlink.clear();
+        if let Some(l) = logs.as_mut()
+            && let Some(a) = ground.attitude
+            && l.modes.last().is_none_or(|m| m.1 != a.mode)
+        {
+            l.modes.push((t, a.mode));
+        }
+        // A status packet came down on this tick.
+        let status = (ground.status_packets > statuses)
+            .then_some(ground.status)
+            .flatten();
+
+        if tick.initialised && initialised_at.is_nan() {
+            initialised_at = t;
+            // Optionally start further off than the first fix: a random rotation of up
+            // to `filter.initial_error_deg` about a uniformly random axis.
+            if sc.filter.initial_error_deg > 0.0
+                && let Some(e) = craft.filter()
+            {
+                let axis = randn3(&mut rng_init).normalize();
+                let angle =
+                    rand::Rng::gen_range(&mut rng_init, 0.0..=sc.filter.initial_error_deg) * deg;
+                let q = qmul(&qexp(&(axis * angle)), &Q::from(e.q.map(f64::from)));
+                craft.init_attitude(q.map(|c| c as f32).into(), [0.0; 3], e.t_us)?;
+            }
+        }
+        if tick.updated {
+            acc.nis(&craft.fused_nis());
+        }
+        if let Some(l) = logs.as_mut() {
+            let gyro = craft.gyro();
+            log_step(l, &inst, &world, gyro, &craft.measurements(), &ground);
+        }
+        if let Some(n) = craft.instructions() {
+            instructions.push(n);
+        }
+        if let (Some(l), Some(s)) = (logs.as_mut(), status) {
+            l.status.push((t, s));
+        }
+
+        let bias_eff = inst.effective_bias(&world);
+        // Score what came down, once the spacecraft says its filter is running.
+        let Some(tm) = ground
+            .attitude
+            .filter(|a| a.flags & 1 == 1 && a.t_us == now)
+        else {
+            continue;
+        };
+        let err = att_error(&world.att.q, &Q::from(tm.q.map(f64::from)));
+        let sig = [tm.sigma[0], tm.sigma[1], tm.sigma[2]].map(f64::from);
+        let bias_err = bias_eff - V3::from(tm.bias_rad_s.map(f64::from));
+        let in_series = opts.series_every > 0 && k % opts.series_every == 0;
+        let scored = t >= sc.metrics_from_s - 1e-9;
+        if !(scored || in_series || logs.is_some()) {
+            continue;
+        }
+        let view = craft.filter();
+        let p = view.map_or([[0.0; 6]; 6], |f| f.p);
+        if scored && let Some(o) = observer.as_deref_mut() {
+            o.step(&StepView {
+                t,
+                err,
+                q: view.map_or([f32::NAN; 4], |f| f.q),
+                p: &p,
+                ground: &ground,
+            });
+        }
+        if logs.is_some() || in_series {
+            let pa = M3::from_fn(|i, j| f64::from(p[i][j]));
+            let nees_att = pa
+                .try_inverse()
+                .map_or(f64::NAN, |inv| (err.transpose() * inv * err)[(0, 0)]);
+            let snap = Sample {
+                t,
+                err: err.into(),
+                sigma: sig,
+                nees_att,
+                bias_err: bias_err.into(),
+                bias_sigma: [tm.sigma[3], tm.sigma[4], tm.sigma[5]].map(f64::from),
+                trace_p: (0..6).map(|i| f64::from(p[i][i])).sum(),
+            };
+            if in_series {
+                series.push(snap);
+            }
+            if let Some(l) = logs.as_mut() {
+                l.samples.push(snap);
+                l.est.push(EstRow {
+                    t,
+                    q: tm.q,
+                    bias: tm.bias_rad_s,
+                    sigma: tm.sigma,
+                });
+            }
+        }
+        if scored {
+            acc.add(&err, &bias_err, &sig, &p);
+        }
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let [star, sun1, sun2, mag] = craft.counts();
+    let used = PerSensor {
+        star: star.fused,
+        sun1: sun1.fused,
+        sun2: sun2.fused,
+        mag: mag.fused,
+    };
+    let gated = PerSensor {
+        star: star.gated,
+        sun1: sun1.gated,
+        sun2: sun2.gated,
+        mag: mag.gated,
+    };
+    let mut mounting = std::collections::BTreeMap::new();
+    for (name, m, e) in [
+        ("sun1", &inst.sun_mounts[0], inst.mount_errors[0]),
+        ("sun2", &inst.sun_mounts[1], inst.mount_errors[1]),
+        ("star", &inst.star_mount, inst.mount_errors[2]),
+        ("mag", &inst.mag_mount, inst.mount_errors[3]),
+    ] {
+        mounting.insert(
+            name.to_string(),
+            Mounting {
+                dcm_body_to_sensor: rows(m),
+                knowledge_error_deg: (e * (180.0 / std::f64::consts::PI)).into(),
+            },
+        );
+    }
+    let mean = |x: f64| {
+        if acc.n > 0 {
+            x / acc.n as f64
+        } else {
+            f64::NAN
+        }
+    };
+    let summary = Summary {
+        scenario: sc.name.clone(),
+        seed,
+        raan_deg: sc.orbit.raan_deg,
+        initial_euler_321_deg: sc.attitude.euler_321_deg,
+        initial_rate_rad_s: world.initial_rate.into(),
+        epoch_utc: sc.epoch_utc.clone(),
+        field_model: sc.field.truth.name().into(),
+        flight_field_model: sc.field.flight.name().into(),
+        onboard_field_error_nt: {
+            let (ss, n, max) = inst.field_error;
+            [(ss / n.max(1) as f64).sqrt() * 1e9, max * 1e9]
+        },
+        sun_albedo_error_deg: {
+            let (ss, n, max) = inst.albedo_error;
+            [(ss / n.max(1) as f64).sqrt().to_degrees(), max.to_degrees()]
+        },
+        mounting,
+        duration_s: n_steps as f64 * dt,
+        metrics_from_s: sc.metrics_from_s,
+        scored_steps: acc.n,
+        rms_deg: acc.rms(&acc.err2).map(f64::to_degrees),
+        thesis_rms_deg: sc.thesis_reference(),
+        max_error_deg: if acc.n > 0 {
+            acc.max_err.to_degrees()
+        } else {
+            f64::NAN
+        },
+        bias_rms_deg_s: acc.rms(&acc.bias2).map(f64::to_degrees),
+        sigma_rms_deg: acc.rms(&acc.sig2).map(f64::to_degrees),
+        in_3sigma: acc.in3.map(|c| {
+            if acc.n > 0 {
+                c as f64 / acc.n as f64
+            } else {
+                f64::NAN
+            }
+        }),
+        nees_mean: mean(acc.nees),
+        nees_axis_mean: acc.nes.map(mean),
+        nis_mean: acc.nis_mean(),
+        used,
+        gated,
+        initialised_at_s: initialised_at,
+        mode_transitions: ground.status.map_or(0, |s| s.mode_transitions),
+        telemetry_frames: ground.frames,
+        telemetry_errors: ground.errors,
+        telemetry_lost: ground.lost,
+        rejected: ground.status.map_or(0, |s| {
+            let c = s.counters;
+            [
+                c.imu_faults,
+                c.sun_faults,
+                c.star_faults,
+                c.star_invalid,
+                c.mag_invalid,
+                c.gps_errors,
+            ]
+            .iter()
+            .map(|&x| u64::from(x))
+            .sum()
+        }),
+        filter_inits: ground.status.map_or(0, |s| s.counters.inits),
+        wall_s: wall,
+        speed_factor: n_steps as f64 * dt / wall,
+    };
+    Ok(RunResult {
+        summary,
+        logs,
+        series,
+        instructions,
+    })
+}
+
+/// One step's truth, the gyro sample and the measurements the application offered its
+/// filter (as the drivers decoded them, with the references it gave them), and each
+/// measurement's residual against the last estimate sent down before it. `gyro` is the
+/// driver's reading the spacecraft reports, else (no tick yet) the simulated rate
+/// before the wire.
+fn log_step(
+    l: &mut Logs,
+    inst: &Instruments,
+    world: &World,
+    gyro: Option<[f32; 3]>,
+    offered: &[Measurement],
+    g: &Ground,
+) {
+    let t = world.t;
+    l.truth.push(TruthRow {
+        t,
+        q: world.att.q,
+        w: world.att.w,
+        bias: inst.effective_bias(world),
+        r: world.orbit.r,
+        eclipse: world.eclipse,
+        sun_visible: [inst.sun_visible(world, 0), inst.sun_visible(world, 1)],
+        star_valid: inst.star_tracker_valid(),
+    });
+    if t > 0.0 {
+        let g = gyro.map_or(inst.last_gyro, |g| V3::from(g.map(f64::from)));
+        l.meas.push(MeasRow {
+            t,
+            sensor: "gyro",
+            m: [g.x, g.y, g.z, 0.0],
+            n: 3,
+            r: None,
+        });
+    }
+    let before = g
+        .previous_attitude
+        .filter(|a| a.flags & 1 == 1)
+        .map(|a| Q::from(a.q.map(f64::from)));
+    for m in offered {
+        match m {
+            Measurement::Vector(v) => {
+                let name = sensor_name(m);
+                let b = v.dir_sensor.map(f64::from);
+                let r = v.ref_eci.map(f64::from);
+                l.meas.push(MeasRow {
+                    t: v.t_us as f64 * 1e-6,
+                    sensor: name,
+                    m: [b[0], b[1], b[2], 0.0],
+                    n: 3,
+                    r: Some(r),
+                });
+                if let Some(qe) = before {
+                    l.residuals
+                        .push((t, name, residual_deg(&inst.scenario, m, &qe)));
+                }
+            }
+            Measurement::Star(s) => {
+                // As the body attitude the flight software takes it: A(q_body) = Cᵀ
+                // A(q_tracker), C the configured mounting.
+                let q = star_body(&inst.scenario, s);
+                l.meas.push(MeasRow {
+                    t: s.t_us as f64 * 1e-6,
+                    sensor: "star",
+                    m: q.into(),
+                    n: 4,
+                    r: None,
+                });
+                if let Some(qe) = before {
+                    l.residuals
+                        .push((t, "star", residual_deg(&inst.scenario, m, &qe)));
+                }
+            }
+        }
+    }
+}
+
+/// A star solution as the body attitude the flight software takes it:
+/// `A(q_body) = Cᵀ A(q_tracker)`, `C` the configured mounting.
+fn star_body(sc: &Scenario, s: &ekf_core::StarMeasurement) -> Q {
+    let q_mount = crate::truth::math::dcm_to_q(&star_mount(sc));
+    let q_tr = Q::from(s.q_eci_to_tracker.map(f64::from));
+    qmul(&crate::truth::math::qconj(&q_mount), &q_tr)
+}
+
+/// A measurement's residual against the estimate `before` it, deg: the angle between a
+/// direction and its prediction `M A(q) r`, or the star solution's rotation from the
+/// estimate (`residuals.png`).
+pub fn residual_deg(sc: &Scenario, m: &Measurement, before: &Q) -> f64 {
+    match m {
+        Measurement::Vector(v) => {
+            let mount = match v.slot {
+                0 | 1 => crate::scenario::mounting::sun_mount(sc, usize::from(v.slot)),
+                _ => M3::identity(),
+            };
+            let bn = V3::from(v.dir_sensor.map(f64::from)).normalize();
+            let pred = mount * dcm(before) * V3::from(v.ref_eci.map(f64::from)).normalize();
+            bn.dot(&pred).clamp(-1.0, 1.0).acos().to_degrees()
+        }
+        Measurement::Star(s) => att_error(&star_body(sc, s), before).norm().to_degrees(),
+    }
+}
+
+/// The name `measurements.csv` and `residuals.png` give a measurement's sensor.
+pub fn sensor_name(m: &Measurement) -> &'static str {
+    match m {
+        Measurement::Star(_) => "star",
+        Measurement::Vector(v) => match v.slot {
+            0 => "sun1",
+            1 => "sun2",
+            _ => "mag",
+        },
+    }
+}
