@@ -13,6 +13,7 @@
 //! | layer | holds |
 //! |---|---|
 //! | [`error`] | the library's error type |
+//! | [`table`] | CSV files through the `csv` crate: one row type per file |
 //! | [`truth`] | orbit, Sun, field, albedo, rigid-body models |
 //! | [`noise`] | random processes for sensor errors, the seeded random streams |
 //! | [`scenario`] | what is flown: scenarios, faults, mountings, validation |
@@ -23,11 +24,13 @@
 //! | [`spacecraft`] | the flight application on host hardware or in QEMU |
 //! | [`run`] | the closed loop, its metrics, rows and summary |
 //! | [`campaigns`] | Monte Carlo, fault campaign, soak, PIL comparison |
-//! | [`files`] | run folders, CSV files, plots, AEM |
+//! | [`files`] | run folders and their files, plots, AEM |
 //! | [`replay`] | recorded measurements and raw logs through the flight software |
 //! | [`analysis`] | Allan deviation and sensor characterisation |
 
 pub mod error;
+
+pub mod table;
 
 pub mod truth;
 

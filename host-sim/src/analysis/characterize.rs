@@ -47,21 +47,28 @@ pub fn unit_scale(kind: Kind, unit: &str) -> Result<f64, String> {
     }
 }
 
-/// The data lines of a log: `(line number, trimmed comma-separated fields)`, blank
-/// and `#` lines skipped, and the first remaining line too when its first field is
-/// not a number (a header).
-fn data_lines(text: &str) -> impl Iterator<Item = (usize, Vec<&str>)> {
-    let mut first = true;
-    text.lines().enumerate().filter_map(move |(i, line)| {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            return None;
+/// The data lines of a log, read as CSV: `(line number, trimmed fields)`, blank and
+/// `#` lines skipped, and the first remaining line too when its first field is not a
+/// number (a header). Rows may differ in their number of fields: each reader says
+/// what it expected.
+fn data_lines(path: &Path) -> Result<Vec<(u64, csv::StringRecord)>, String> {
+    let reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    for rec in reader.into_records() {
+        let rec = rec.map_err(|e| crate::table::error(path, &e))?;
+        let n = rec.position().map_or(0, csv::Position::line);
+        let header = out.is_empty() && rec.get(0).is_none_or(|f| f.parse::<f64>().is_err());
+        if !header {
+            out.push((n, rec));
         }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let header = first && f[0].parse::<f64>().is_err();
-        first = false;
-        (!header).then_some((i + 1, f))
-    })
+    }
+    Ok(out)
 }
 
 /// `t` must follow the log's last time tag.
@@ -77,12 +84,11 @@ fn check_rising(log: &Log, t: f64, here: &str) -> Result<(), String> {
 /// Read a log, every sample times `scale`. A malformed line is an error naming the
 /// file, the line and the field.
 pub fn read_log(path: &Path, scale: f64) -> Result<Log, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut log = Log {
         t: Vec::new(),
         axes: [Vec::new(), Vec::new(), Vec::new()],
     };
-    for (n, f) in data_lines(&text) {
+    for (n, f) in data_lines(path)? {
         let at = |k: usize, name: &str| -> Result<f64, String> {
             let s = f.get(k).ok_or_else(|| {
                 format!(
@@ -146,13 +152,12 @@ pub fn read_adis_capture(
     .ok_or_else(|| {
         format!("--adis-capture: the gyro range is 75, 150 or 300 °/s, not {range_deg_s}")
     })?;
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut log = Log {
         t: Vec::new(),
         axes: [Vec::new(), Vec::new(), Vec::new()],
     };
     let mut stale = 0;
-    for (n, f) in data_lines(&text) {
+    for (n, f) in data_lines(path)? {
         let here = format!("{}:{n}", path.display());
         if f.len() != 2 {
             return Err(format!(
@@ -164,8 +169,8 @@ pub fn read_adis_capture(
             .parse()
             .ok()
             .filter(|v: &f64| v.is_finite())
-            .ok_or_else(|| format!("{here}: field `t`: `{}` is not a number", f[0]))?;
-        let hex = f[1].as_bytes();
+            .ok_or_else(|| format!("{here}: field `t`: `{}` is not a number", &f[0]))?;
+        let hex = f[1].as_bytes().to_vec();
         if hex.len() != 48 {
             return Err(format!(
                 "{here}: field `burst`: {} hex digits, 48 expected",

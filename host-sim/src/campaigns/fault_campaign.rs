@@ -13,6 +13,7 @@ use crate::run::record::RunOptions;
 use crate::run::{Observer, StepView, run_observed};
 use crate::scenario::Scenario;
 use crate::scenario::faults::Fault;
+use crate::table::{self, Fixed};
 
 /// One campaign entry: a name and the scenario changes it makes.
 #[derive(Debug, Clone)]
@@ -460,31 +461,36 @@ pub fn markdown(rows: &[Row]) -> String {
     s
 }
 
+/// One row of `campaign.csv`.
+#[derive(serde::Serialize)]
+struct CampaignLine<'a> {
+    fault: &'a str,
+    runs: usize,
+    worst_rms_deg: Fixed<6>,
+    worst_max_error_deg: Fixed<6>,
+    gated: u64,
+    rejected: u64,
+    reinits: u64,
+    recovery_s: Fixed<1>,
+    panics: usize,
+    nan: u64,
+}
+
 /// Write `campaign.csv` and `campaign.md` into `dir`.
 pub fn write(dir: &std::path::Path, rows: &[Row]) -> std::io::Result<()> {
-    use std::io::Write;
     std::fs::create_dir_all(dir)?;
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("campaign.csv"))?);
-    writeln!(
-        w,
-        "fault,runs,worst_rms_deg,worst_max_error_deg,gated,rejected,reinits,recovery_s,panics,nan"
-    )?;
-    for r in rows {
-        writeln!(
-            w,
-            "{},{},{:.6},{:.6},{},{},{},{:.1},{},{}",
-            r.fault,
-            r.runs,
-            r.worst_rms_deg,
-            r.worst_max_error_deg,
-            r.gated,
-            r.rejected,
-            r.reinits,
-            r.recovery_s,
-            r.panics,
-            r.nan
-        )?;
-    }
-    w.flush()?;
+    let lines = rows.iter().map(|r| CampaignLine {
+        fault: &r.fault,
+        runs: r.runs,
+        worst_rms_deg: Fixed(r.worst_rms_deg),
+        worst_max_error_deg: Fixed(r.worst_max_error_deg),
+        gated: r.gated,
+        rejected: r.rejected,
+        reinits: r.reinits,
+        recovery_s: Fixed(r.recovery_s),
+        panics: r.panics,
+        nan: r.nan,
+    });
+    table::write_all(&dir.join("campaign.csv"), None, lines)?;
     std::fs::write(dir.join("campaign.md"), markdown(rows))
 }

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::SimError;
 use crate::run::{RunOptions, Series, Summary, run};
 use crate::scenario::Scenario;
+use crate::table::{self, Fixed, Sci};
 
 /// SplitMix64: the per-run seed from the master seed and the run index, so every random
 /// source of every run differs and the whole set is reproducible.
@@ -628,45 +629,70 @@ fn aggregate(
     }
 }
 
+/// One row of `montecarlo.csv`: one run.
+#[derive(serde::Serialize)]
+struct RunLine<'a> {
+    seed: u64,
+    epoch_utc: &'a str,
+    raan_deg: Fixed<6>,
+    rms_x_deg: Fixed<6>,
+    rms_y_deg: Fixed<6>,
+    rms_z_deg: Fixed<6>,
+    bias_rms_x_deg_s: Sci<6>,
+    bias_rms_y_deg_s: Sci<6>,
+    bias_rms_z_deg_s: Sci<6>,
+    max_error_deg: Fixed<6>,
+    nees_mean: Fixed<4>,
+    nis_star: Fixed<4>,
+    nis_sun1: Fixed<4>,
+    nis_sun2: Fixed<4>,
+    nis_mag: Fixed<4>,
+    used_star: u32,
+    gated_star: u32,
+    used_sun1: u32,
+    gated_sun1: u32,
+    used_sun2: u32,
+    gated_sun2: u32,
+    used_mag: u32,
+    gated_mag: u32,
+}
+
+impl<'a> From<&'a Summary> for RunLine<'a> {
+    fn from(s: &'a Summary) -> Self {
+        let (r, b) = (s.rms_deg, s.bias_rms_deg_s);
+        RunLine {
+            seed: s.seed,
+            epoch_utc: &s.epoch_utc,
+            raan_deg: Fixed(s.raan_deg),
+            rms_x_deg: Fixed(r[0]),
+            rms_y_deg: Fixed(r[1]),
+            rms_z_deg: Fixed(r[2]),
+            bias_rms_x_deg_s: Sci(b[0]),
+            bias_rms_y_deg_s: Sci(b[1]),
+            bias_rms_z_deg_s: Sci(b[2]),
+            max_error_deg: Fixed(s.max_error_deg),
+            nees_mean: Fixed(s.nees_mean),
+            nis_star: Fixed(s.nis_mean.star),
+            nis_sun1: Fixed(s.nis_mean.sun1),
+            nis_sun2: Fixed(s.nis_mean.sun2),
+            nis_mag: Fixed(s.nis_mean.mag),
+            used_star: s.used.star,
+            gated_star: s.gated.star,
+            used_sun1: s.used.sun1,
+            gated_sun1: s.gated.sun1,
+            used_sun2: s.used.sun2,
+            gated_sun2: s.gated.sun2,
+            used_mag: s.used.mag,
+            gated_mag: s.gated.mag,
+        }
+    }
+}
+
 /// Write `montecarlo.csv` and `montecarlo.json` into `dir`.
 pub fn write(dir: &std::path::Path, mc: &MonteCarlo) -> std::io::Result<()> {
-    use std::io::Write;
     std::fs::create_dir_all(dir)?;
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("montecarlo.csv"))?);
-    writeln!(
-        w,
-        "seed,epoch_utc,raan_deg,rms_x_deg,rms_y_deg,rms_z_deg,bias_rms_x_deg_s,bias_rms_y_deg_s,bias_rms_z_deg_s,max_error_deg,nees_mean,nis_star,nis_sun1,nis_sun2,nis_mag,used_star,gated_star,used_sun1,gated_sun1,used_sun2,gated_sun2,used_mag,gated_mag"
-    )?;
-    for s in &mc.runs {
-        writeln!(
-            w,
-            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{},{},{}",
-            s.seed,
-            s.epoch_utc,
-            s.raan_deg,
-            s.rms_deg[0],
-            s.rms_deg[1],
-            s.rms_deg[2],
-            s.bias_rms_deg_s[0],
-            s.bias_rms_deg_s[1],
-            s.bias_rms_deg_s[2],
-            s.max_error_deg,
-            s.nees_mean,
-            s.nis_mean.star,
-            s.nis_mean.sun1,
-            s.nis_mean.sun2,
-            s.nis_mean.mag,
-            s.used.star,
-            s.gated.star,
-            s.used.sun1,
-            s.gated.sun1,
-            s.used.sun2,
-            s.gated.sun2,
-            s.used.mag,
-            s.gated.mag
-        )?;
-    }
-    w.flush()?;
+    let lines = mc.runs.iter().map(RunLine::from);
+    table::write_all(&dir.join("montecarlo.csv"), None, lines)?;
     let json = serde_json::to_string_pretty(&mc.aggregate).map_err(std::io::Error::other)?;
     std::fs::write(dir.join("montecarlo.json"), json + "\n")
 }

@@ -1,7 +1,6 @@
 //! A closed-loop run with the flight firmware under QEMU, its instruction figures, and
 //! its comparison with the host build of the same scenario and seed.
 
-use std::io::Write;
 use std::path::Path;
 
 use crate::error::SimError;
@@ -97,12 +96,16 @@ pub fn write_instructions(
     counts: &[u32],
     stats: &InstructionStats,
 ) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("instructions.csv"))?);
-    writeln!(w, "tick,instructions")?;
-    for (i, n) in counts.iter().enumerate() {
-        writeln!(w, "{i},{n}")?;
+    #[derive(serde::Serialize)]
+    struct TickLine {
+        tick: usize,
+        instructions: u32,
     }
-    w.flush()?;
+    let lines = counts
+        .iter()
+        .enumerate()
+        .map(|(tick, &instructions)| TickLine { tick, instructions });
+    crate::table::write_all(&dir.join("instructions.csv"), None, lines)?;
     let json = serde_json::to_string_pretty(stats).map_err(std::io::Error::other)?;
     std::fs::write(dir.join("pil.json"), json + "\n")
 }

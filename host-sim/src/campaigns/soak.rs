@@ -13,6 +13,7 @@ use crate::error::SimError;
 use crate::run::record::{RunOptions, Summary};
 use crate::run::{Observer, StepView, run_observed};
 use crate::scenario::Scenario;
+use crate::table::{self, Fixed, Sci};
 
 /// Seconds in a day.
 pub const DAY_S: f64 = 86_400.0;
@@ -49,6 +50,27 @@ pub struct Day {
     pub gps_errors: u32,
     /// Telemetry packets lost so far.
     pub telemetry_lost: u64,
+}
+
+/// One row of `soak.csv`: one day.
+#[derive(serde::Serialize)]
+struct DayLine {
+    day: u32,
+    steps: u64,
+    rms_x_deg: Fixed<6>,
+    rms_y_deg: Fixed<6>,
+    rms_z_deg: Fixed<6>,
+    max_error_deg: Fixed<6>,
+    min_eig_p: Sci<6>,
+    not_positive_definite: u64,
+    non_finite: u64,
+    max_q_norm_dev: Sci<3>,
+    imu_faults: u32,
+    sun_faults: u32,
+    star_faults: u32,
+    inits: u32,
+    gps_errors: u32,
+    telemetry_lost: u64,
 }
 
 /// A soak's days and its whole-run summary.
@@ -211,36 +233,26 @@ impl SoakResult {
 
     /// Write `soak.csv` (a row per day) and `soak.json` (the days and the summary).
     pub fn write(&self, dir: &std::path::Path) -> std::io::Result<()> {
-        use std::io::Write;
         std::fs::create_dir_all(dir)?;
-        let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("soak.csv"))?);
-        writeln!(
-            w,
-            "day,steps,rms_x_deg,rms_y_deg,rms_z_deg,max_error_deg,min_eig_p,not_positive_definite,non_finite,max_q_norm_dev,imu_faults,sun_faults,star_faults,inits,gps_errors,telemetry_lost"
-        )?;
-        for d in &self.days {
-            writeln!(
-                w,
-                "{},{},{:.6},{:.6},{:.6},{:.6},{:.6e},{},{},{:.3e},{},{},{},{},{},{}",
-                d.day,
-                d.steps,
-                d.rms_deg[0],
-                d.rms_deg[1],
-                d.rms_deg[2],
-                d.max_error_deg,
-                d.min_eig_p,
-                d.not_positive_definite,
-                d.non_finite,
-                d.max_q_norm_dev,
-                d.imu_faults,
-                d.sun_faults,
-                d.star_faults,
-                d.inits,
-                d.gps_errors,
-                d.telemetry_lost
-            )?;
-        }
-        w.flush()?;
+        let lines = self.days.iter().map(|d| DayLine {
+            day: d.day,
+            steps: d.steps,
+            rms_x_deg: Fixed(d.rms_deg[0]),
+            rms_y_deg: Fixed(d.rms_deg[1]),
+            rms_z_deg: Fixed(d.rms_deg[2]),
+            max_error_deg: Fixed(d.max_error_deg),
+            min_eig_p: Sci(d.min_eig_p),
+            not_positive_definite: d.not_positive_definite,
+            non_finite: d.non_finite,
+            max_q_norm_dev: Sci(d.max_q_norm_dev),
+            imu_faults: d.imu_faults,
+            sun_faults: d.sun_faults,
+            star_faults: d.star_faults,
+            inits: d.inits,
+            gps_errors: d.gps_errors,
+            telemetry_lost: d.telemetry_lost,
+        });
+        table::write_all(&dir.join("soak.csv"), None, lines)?;
         let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
         std::fs::write(dir.join("soak.json"), json + "\n")
     }

@@ -10,6 +10,7 @@
 
 use std::path::Path;
 
+use crate::table;
 use crate::truth::astro::Epoch;
 
 /// Attitude rows: seconds since the run's epoch, quaternion scalar last.
@@ -43,39 +44,33 @@ pub fn read_run_csv(path: &Path) -> Result<(Epoch, Rows), String> {
         .and_then(|s| {
             Epoch::parse(s).map_err(|e| format!("{}:1: epoch_utc: {e}", path.display()))
         })?;
+    let mut reader = table::open(path)?;
+    let header = table::header(path, &mut reader)?;
+    if header.get(..5) != Some(&["t", "q1", "q2", "q3", "q4"].map(String::from)[..]) {
+        return Err(format!(
+            "{}: header `{}`: expected t,q1,q2,q3,q4,…",
+            path.display(),
+            header.join(",")
+        ));
+    }
     let mut rows = Vec::new();
-    let mut header = true;
-    for (i, line) in text.lines().enumerate() {
-        if line.starts_with('#') || line.trim().is_empty() {
-            continue;
-        }
-        if header {
-            header = false;
-            if !line.starts_with("t,q1,q2,q3,q4") {
-                return Err(format!(
-                    "{}:{}: header `{line}`: expected t,q1,q2,q3,q4,…",
-                    path.display(),
-                    i + 1
-                ));
-            }
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').collect();
-        let num = |k: usize, name: &str| -> Result<f64, String> {
-            f.get(k)
-                .and_then(|s| s.trim().parse::<f64>().ok())
+    for row in reader.records() {
+        let row = row.map_err(|e| table::error(path, &e))?;
+        let line = row.position().map_or(0, csv::Position::line);
+        let num = |k: usize| -> Result<f64, String> {
+            row[k]
+                .parse::<f64>()
+                .ok()
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| {
                     format!(
-                        "{}:{}: field `{name}` missing or not a number",
+                        "{}:{line}: field `{}` not a number",
                         path.display(),
-                        i + 1
+                        header[k]
                     )
                 })
         };
-        let t = num(0, "t")?;
-        let q = [num(1, "q1")?, num(2, "q2")?, num(3, "q3")?, num(4, "q4")?];
-        rows.push((t, q));
+        rows.push((num(0)?, [num(1)?, num(2)?, num(3)?, num(4)?]));
     }
     if rows.is_empty() {
         return Err(format!("{}: no rows", path.display()));

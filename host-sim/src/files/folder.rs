@@ -5,45 +5,37 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use crate::run::record::Sample;
+use crate::table;
 use crate::truth::math::{Q, V3, att_error};
 
 /// A CSV of numbers: the header's column names and the rows (lines starting `#`
-/// skipped). A field that is not a number is an error naming file, line and column.
+/// skipped; an empty field is NaN). A field that is not a number is an error naming
+/// file, line and column; so is a row with more or fewer fields than the header.
 pub fn read_numbers(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut header: Option<Vec<String>> = None;
+    let mut r = table::open(path)?;
+    let header = table::header(path, &mut r)?;
     let mut rows = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        if line.starts_with('#') || line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let Some(h) = &header else {
-            header = Some(f.iter().map(|s| s.to_string()).collect());
-            continue;
-        };
-        let mut row = Vec::with_capacity(h.len());
-        for (k, name) in h.iter().enumerate() {
-            let s = f.get(k).copied().unwrap_or("");
-            let v = if s.is_empty() {
-                f64::NAN
-            } else {
+    for rec in r.records() {
+        let rec = rec.map_err(|e| table::error(path, &e))?;
+        let line = rec.position().map_or(0, csv::Position::line);
+        let row = header
+            .iter()
+            .zip(rec.iter())
+            .map(|(name, s)| {
+                if s.is_empty() {
+                    return Ok(f64::NAN);
+                }
                 s.parse().map_err(|_| {
                     format!(
-                        "{}:{}: column `{name}`: `{s}` is not a number",
-                        path.display(),
-                        i + 1
+                        "{}:{line}: column `{name}`: `{s}` is not a number",
+                        path.display()
                     )
-                })?
-            };
-            row.push(v);
-        }
+                })
+            })
+            .collect::<Result<Vec<f64>, String>>()?;
         rows.push(row);
     }
-    Ok((
-        header.ok_or_else(|| format!("{}: no header line", path.display()))?,
-        rows,
-    ))
+    Ok((header, rows))
 }
 
 fn columns(header: &[String], path: &Path, names: &[&str]) -> Result<Vec<usize>, String> {

@@ -29,6 +29,7 @@ use crate::run::record::EstRow;
 use crate::scenario::Scenario;
 use crate::scenario::mounting::star_mount;
 use crate::spacecraft::onboard::{app_config, filter_config};
+use crate::table;
 use crate::truth::math::{Q, dcm_to_q, qmul};
 
 /// The filter's gyro history, as the application keeps it ([`crate::spacecraft::onboard::SimApp`]).
@@ -65,36 +66,26 @@ fn us(t: f64) -> Option<u64> {
 /// skipped). Every problem is an error naming the file, the line and the field.
 /// `sc` gives the star tracker's mounting and the magnetometer's noise.
 pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mag_noise_t = app_config(sc).mag_noise_t;
     let q_mount = dcm_to_q(&star_mount(sc));
     let mut rec = Recording::default();
-    let mut header_seen = false;
     let mut last_t = f64::NEG_INFINITY;
-    for (i, line) in text.lines().enumerate() {
-        let n = i + 1;
+    let mut reader = table::open(path)?;
+    let header = table::header(path, &mut reader)?;
+    if header != COLUMNS {
+        return Err(format!(
+            "{}: header `{}`, expected `{}`",
+            path.display(),
+            header.join(","),
+            COLUMNS.join(",")
+        ));
+    }
+    // The reader refuses a row with more or fewer fields than the header.
+    for row in reader.records() {
+        let row = row.map_err(|e| table::error(path, &e))?;
+        let n = row.position().map_or(0, |p| p.line() as usize);
         let at = |what: String| format!("{}:{n}: {what}", path.display());
-        if line.starts_with('#') || line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if !header_seen {
-            if f != COLUMNS {
-                return Err(at(format!(
-                    "header `{line}`, expected `{}`",
-                    COLUMNS.join(",")
-                )));
-            }
-            header_seen = true;
-            continue;
-        }
-        if f.len() != COLUMNS.len() {
-            return Err(at(format!(
-                "{} fields, expected {}",
-                f.len(),
-                COLUMNS.len()
-            )));
-        }
+        let f: Vec<&str> = row.iter().collect();
         let names = COLUMNS;
         let num = |k: usize| -> Result<f64, String> {
             let v: f64 = f[k]
@@ -204,9 +195,6 @@ pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String
                 )));
             }
         }
-    }
-    if !header_seen {
-        return Err(format!("{}: no header line", path.display()));
     }
     Ok(rec)
 }
