@@ -52,22 +52,38 @@ pub const TUMBLE_CLIPPED: &str = "tumble 30 °/s, gyro clips at 20 °/s for 60 s
 /// The campaign's cases; `d` is the fault duration used where a fault has no natural
 /// one (s).
 pub fn cases(d: f64) -> Vec<Case> {
-    let a = FAULT_START_S;
-    let w = |name: &str, f: Fault| Case {
+    let none = Case {
+        name: "none".into(),
+        faults: vec![],
+        initial_error_deg: 0.0,
+        ends_s: 0.0,
+        rate_deg_s: None,
+    };
+    [
+        vec![none],
+        star_tracker_cases(d),
+        sun_and_magnetometer_cases(d),
+        gyro_and_bus_cases(d),
+        environment_cases(d),
+    ]
+    .concat()
+}
+
+/// A case of one fault, recovered from at the fault's end.
+fn w(name: &str, f: Fault) -> Case {
+    Case {
         name: name.into(),
         ends_s: f.window().0 + f.window().1,
         faults: vec![f],
         initial_error_deg: 0.0,
         rate_deg_s: None,
-    };
+    }
+}
+
+/// The star tracker's faults.
+fn star_tracker_cases(d: f64) -> Vec<Case> {
+    let a = FAULT_START_S;
     vec![
-        Case {
-            name: "none".into(),
-            faults: vec![],
-            initial_error_deg: 0.0,
-            ends_s: 0.0,
-            rate_deg_s: None,
-        },
         w(
             "star outage 30 min",
             Fault::StarOutage {
@@ -121,6 +137,13 @@ pub fn cases(d: f64) -> Vec<Case> {
                 offset_s: 0.5,
             },
         ),
+    ]
+}
+
+/// The sun sensors' and the magnetometer's faults.
+fn sun_and_magnetometer_cases(d: f64) -> Vec<Case> {
+    let a = FAULT_START_S;
+    vec![
         // Sun sensor 1 sees the Sun from about 3900 s of the thesis-4 orbit on.
         w(
             "sun sensor 1 dead",
@@ -165,6 +188,13 @@ pub fn cases(d: f64) -> Vec<Case> {
                 axis: 2,
             },
         ),
+    ]
+}
+
+/// The gyro's, the NSP bus's and the IMU's faults.
+fn gyro_and_bus_cases(d: f64) -> Vec<Case> {
+    let a = FAULT_START_S;
+    vec![
         w(
             "gyro bias step 0.1°/s",
             Fault::GyroBiasStep {
@@ -251,6 +281,13 @@ pub fn cases(d: f64) -> Vec<Case> {
                 ber: 1e-4,
             },
         ),
+    ]
+}
+
+/// Albedo, the tracker's exclusion zones, a tumble, and a start 180° off.
+fn environment_cases(d: f64) -> Vec<Case> {
+    let a = FAULT_START_S;
+    vec![
         w(
             "sun sensor 1 albedo 0.3",
             Fault::SunAlbedo {

@@ -15,18 +15,13 @@ pub fn run(
     opts: crate::run::record::RunOptions,
     pil: &PilOptions,
 ) -> Result<crate::run::record::RunResult, SimError> {
-    let crate::run::Start {
-        world,
-        inst,
-        devices,
-        n_steps,
-    } = crate::run::Start::new(sc, opts.seed)?;
-    let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
+    let crate::run::Start { truth, devices } = crate::run::Start::new(sc, opts.seed)?;
+    let setup = onboard::adis_setup(sc, &truth.inst.mag_sf, &truth.inst.mag_bias);
     let mut board = match &pil.serial {
         Some(ports) => Pil::start_serial(sc, devices, setup, pil, ports)?,
         None => Pil::start(sc, devices, setup, pil)?,
     };
-    crate::run::fly(sc, opts, world, inst, n_steps, &mut board, None)
+    crate::run::fly(sc, opts, truth, &mut board, None)
 }
 
 /// Core clock the instruction budget assumes, Hz (the flight board's STM32F405).

@@ -28,6 +28,7 @@ use crate::spacecraft::onboard;
 use crate::spacecraft::{OnHost, Spacecraft};
 use crate::truth::math::{M3, Q, V3, att_error, dcm, qexp, qmul};
 use crate::world::World;
+use pil_protocol::Counts;
 
 use crate::error::SimError;
 use crate::run::record::{EstRow, MeasRow, Mounting, PerSensor, TruthRow};
@@ -68,21 +69,16 @@ fn uplink_plan(sc: &Scenario) -> Vec<(f64, Uplink)> {
 
 /// The world and the instruments of a run, before a spacecraft flies them.
 pub struct Start {
-    /// The truth at t = 0.
-    pub world: World,
-    /// The instruments' drawn errors.
-    pub inst: Instruments,
+    /// The world, the instruments and the steps.
+    pub truth: Truth,
     /// The wire-level devices.
     pub devices: DeviceSet,
-    /// Steps to fly.
-    pub n_steps: usize,
 }
 
 impl std::fmt::Debug for Start {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Start")
-            .field("t", &self.world.t)
-            .field("n_steps", &self.n_steps)
+            .field("truth", &self.truth)
             .finish_non_exhaustive()
     }
 }
@@ -96,10 +92,12 @@ impl Start {
         let n_steps = (duration / sc.step_s).round() as usize;
         let (inst, devices) = Instruments::new(sc, seed, &world);
         Ok(Start {
-            world,
-            inst,
+            truth: Truth {
+                world,
+                inst,
+                n_steps,
+            },
             devices,
-            n_steps,
         })
     }
 }
@@ -139,13 +137,8 @@ fn fly_on_host(
     observer: Option<&mut dyn Observer>,
     tap: Option<crate::wire::raw_log::Tap>,
 ) -> Result<RunResult, SimError> {
-    let Start {
-        world,
-        inst,
-        devices,
-        n_steps,
-    } = Start::new(sc, opts.seed)?;
-    let setup = onboard::adis_setup(sc, &inst.mag_sf, &inst.mag_bias);
+    let Start { truth, devices } = Start::new(sc, opts.seed)?;
+    let setup = onboard::adis_setup(sc, &truth.inst.mag_sf, &truth.inst.mag_bias);
     if let Some(t) = &tap {
         t.borrow_mut().mag_calibration = Some((setup.mag_cal.matrix, setup.mag_cal.bias));
     }
@@ -186,10 +179,10 @@ fn fly_on_host(
         .collect();
     if resets.is_empty() {
         let mut craft = boot()?;
-        return fly(sc, opts, world, inst, n_steps, &mut craft, observer);
+        return fly(sc, opts, truth, &mut craft, observer);
     }
     let mut craft = crate::spacecraft::Rebooting::new(Box::new(boot), resets)?;
-    fly(sc, opts, world, inst, n_steps, &mut craft, observer)
+    fly(sc, opts, truth, &mut craft, observer)
 }
 
 /// One scored step as the loop saw it (for long-run statistics such as the soak).
@@ -213,41 +206,136 @@ pub trait Observer {
     fn step(&mut self, v: &StepView<'_>);
 }
 
-/// Fly `craft` through `world` for `n_steps` steps and score it.
+/// The truth side of a run: the world at t = 0, the instruments' drawn errors, and
+/// the steps to fly.
+pub struct Truth {
+    /// The truth at t = 0.
+    pub world: World,
+    /// The instruments' drawn errors.
+    pub inst: Instruments,
+    /// Steps to fly.
+    pub n_steps: usize,
+}
+
+impl std::fmt::Debug for Truth {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Truth")
+            .field("t", &self.world.t)
+            .field("n_steps", &self.n_steps)
+            .finish_non_exhaustive()
+    }
+}
+
+/// What a run accumulates step by step.
+#[derive(Debug, Default)]
+struct Tally {
+    logs: Option<Logs>,
+    series: Series,
+    acc: Accumulator,
+    instructions: Vec<u32>,
+    initialised_at: Option<f64>,
+}
+
+/// Fly `craft` through the truth for its steps and score it.
 pub fn fly(
     sc: &Scenario,
     opts: RunOptions,
-    mut world: World,
-    mut inst: Instruments,
-    n_steps: usize,
+    truth: Truth,
     craft: &mut dyn Spacecraft,
     mut observer: Option<&mut dyn Observer>,
 ) -> Result<RunResult, SimError> {
-    let seed = opts.seed;
-    let dt = sc.step_s;
+    let Truth {
+        mut world,
+        mut inst,
+        n_steps,
+    } = truth;
     let mut ground = Ground::new();
     let mut downlink: Vec<u8> = Vec::with_capacity(1024);
-    let plan = uplink_plan(sc);
-    let mut next_cmd = 0;
-    let mut rng_init = rng_for(seed, Stream::InitialEstimate);
-    let deg = std::f64::consts::PI / 180.0;
-
-    let mut logs = opts.log.then(Logs::default);
-    let mut series: Series = Vec::new();
-    let mut acc = Accumulator::default();
-    let mut initialised_at = f64::NAN;
+    let mut uplink = Uplinks {
+        plan: uplink_plan(sc),
+        next: 0,
+    };
+    let mut rng_init = rng_for(opts.seed, Stream::InitialEstimate);
+    let mut tally = Tally {
+        logs: opts.log.then(Logs::default),
+        ..Tally::default()
+    };
     let started = Instant::now();
-    let mut instructions: Vec<u32> = Vec::new();
-
     for k in 0..=n_steps {
         if k > 0 {
-            world.advance(dt)?;
+            world.advance(sc.step_s)?;
             inst.observe(&world, true);
         }
         let t = world.t;
-        let now = us(t);
-        while let Some((at, cmd)) = plan.get(next_cmd)
-            && *at <= t + 1e-9
+        uplink.send_due(sc, &world, &mut inst, &mut ground, craft);
+        if let Some(bytes) = inst.gps_bytes(&world) {
+            craft.gps(&bytes);
+        }
+        let tick = craft.tick(us(t), &mut downlink)?;
+        if let Some(v) = inst.protocol.first() {
+            return Err(SimError::Protocol(format!("t = {t:.2} s: {v}")));
+        }
+        let statuses = ground.status_packets;
+        ground.receive(&downlink);
+        downlink.clear();
+        if tick.initialised && tally.initialised_at.is_none() {
+            tally.initialised_at = Some(t);
+            start_off(sc, craft, &mut rng_init)?;
+        }
+        if tick.updated {
+            tally.acc.nis(&craft.fused_nis());
+        }
+        if let Some(n) = craft.instructions() {
+            tally.instructions.push(n);
+        }
+        if let Some(l) = tally.logs.as_mut() {
+            // A status packet came down on this tick.
+            let status = (ground.status_packets > statuses)
+                .then_some(ground.status)
+                .flatten();
+            log_tick(l, &inst, &world, &*craft, &ground, status);
+        }
+        let step = Step { k, t, opts: &opts };
+        tally.score(
+            sc,
+            &step,
+            &world,
+            &inst,
+            &ground,
+            &*craft,
+            observer.as_deref_mut(),
+        );
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let summary = summarize(
+        sc, opts.seed, &world, &inst, &*craft, &ground, &tally, n_steps, wall,
+    );
+    Ok(RunResult {
+        summary,
+        logs: tally.logs,
+        series: tally.series,
+        instructions: tally.instructions,
+    })
+}
+
+/// The scenario's telecommands and the next one to send.
+struct Uplinks {
+    plan: Vec<(f64, Uplink)>,
+    next: usize,
+}
+
+impl Uplinks {
+    /// Send every command due by the world's time, as the ground station frames it.
+    fn send_due(
+        &mut self,
+        sc: &Scenario,
+        world: &World,
+        inst: &mut Instruments,
+        ground: &mut Ground,
+        craft: &mut dyn Spacecraft,
+    ) {
+        while let Some((at, cmd)) = self.plan.get(self.next)
+            && *at <= world.t + 1e-9
         {
             let c = match cmd {
                 Uplink::SetTime => Command::SetTime {
@@ -255,7 +343,7 @@ pub fn fly(
                     leap_s: sc.gps.leap_s as u8,
                 },
                 Uplink::StateVector => {
-                    let (r_m, v_m_s) = inst.ground_state_vector(&world);
+                    let (r_m, v_m_s) = inst.ground_state_vector(world);
                     Command::StateVector {
                         epoch_gps_s: world.gps_s(),
                         r_m,
@@ -264,85 +352,101 @@ pub fn fly(
                 }
             };
             craft.uplink(&ground.command(&c));
-            next_cmd += 1;
+            self.next += 1;
         }
-        if let Some(bytes) = inst.gps_bytes(&world) {
-            craft.gps(&bytes);
-        }
-        let tick = craft.tick(now, &mut downlink)?;
-        if let Some(v) = inst.protocol.first() {
-            return Err(SimError::Protocol(format!("t = {t:.2} s: {v}")));
-        }
-        let statuses = ground.status_packets;
-        ground.receive(&downlink);
-        downlink.clear();
-        if let Some(l) = logs.as_mut()
-            && let Some(a) = ground.attitude
-            && l.modes.last().is_none_or(|m| m.1 != a.mode)
-        {
-            l.modes.push((t, a.mode));
-        }
-        // A status packet came down on this tick.
-        let status = (ground.status_packets > statuses)
-            .then_some(ground.status)
-            .flatten();
+    }
+}
 
-        if tick.initialised && initialised_at.is_nan() {
-            initialised_at = t;
-            // Optionally start further off than the first fix: a random rotation of up
-            // to `filter.initial_error_deg` about a uniformly random axis.
-            if sc.filter.initial_error_deg > 0.0
-                && let Some(e) = craft.filter()
-            {
-                let axis = randn3(&mut rng_init).normalize();
-                let angle =
-                    rand::Rng::gen_range(&mut rng_init, 0.0..=sc.filter.initial_error_deg) * deg;
-                let q = qmul(&qexp(&(axis * angle)), &Q::from(e.q.map(f64::from)));
-                craft.init_attitude(q.map(|c| c as f32).into(), [0.0; 3], e.t_us)?;
-            }
-        }
-        if tick.updated {
-            acc.nis(&craft.fused_nis());
-        }
-        if let Some(l) = logs.as_mut() {
-            let gyro = craft.gyro();
-            log_step(l, &inst, &world, gyro, &craft.measurements(), &ground);
-        }
-        if let Some(n) = craft.instructions() {
-            instructions.push(n);
-        }
-        if let (Some(l), Some(s)) = (logs.as_mut(), status) {
-            l.status.push((t, s));
-        }
+/// Optionally start further off than the first fix: a random rotation of up to
+/// `filter.initial_error_deg` about a uniformly random axis.
+fn start_off(
+    sc: &Scenario,
+    craft: &mut dyn Spacecraft,
+    rng: &mut rand::rngs::StdRng,
+) -> Result<(), SimError> {
+    if sc.filter.initial_error_deg > 0.0
+        && let Some(e) = craft.filter()
+    {
+        let deg = std::f64::consts::PI / 180.0;
+        let axis = randn3(rng).normalize();
+        let angle = rand::Rng::gen_range(rng, 0.0..=sc.filter.initial_error_deg) * deg;
+        let q = qmul(&qexp(&(axis * angle)), &Q::from(e.q.map(f64::from)));
+        craft.init_attitude(q.map(|c| c as f32).into(), [0.0; 3], e.t_us)?;
+    }
+    Ok(())
+}
 
-        let bias_eff = inst.effective_bias(&world);
-        // Score what came down, once the spacecraft says its filter is running.
+/// The logs of one tick: mode changes, the step's truth and measurements, status
+/// packets.
+fn log_tick(
+    l: &mut Logs,
+    inst: &Instruments,
+    world: &World,
+    craft: &dyn Spacecraft,
+    ground: &Ground,
+    status: Option<flight::link::Status>,
+) {
+    let t = world.t;
+    if let Some(a) = ground.attitude
+        && l.modes.last().is_none_or(|m| m.1 != a.mode)
+    {
+        l.modes.push((t, a.mode));
+    }
+    log_step(l, inst, world, craft.gyro(), &craft.measurements(), ground);
+    if let Some(s) = status {
+        l.status.push((t, s));
+    }
+}
+
+/// Where the loop is.
+struct Step<'a> {
+    k: usize,
+    t: f64,
+    opts: &'a RunOptions,
+}
+
+impl Tally {
+    /// Score what came down on this step, once the spacecraft says its filter runs.
+    #[allow(clippy::too_many_arguments)]
+    fn score(
+        &mut self,
+        sc: &Scenario,
+        step: &Step<'_>,
+        world: &World,
+        inst: &Instruments,
+        ground: &Ground,
+        craft: &dyn Spacecraft,
+        observer: Option<&mut (dyn Observer + '_)>,
+    ) {
+        let t = step.t;
+        let bias_eff = inst.effective_bias(world);
         let Some(tm) = ground
             .attitude
-            .filter(|a| a.flags & 1 == 1 && a.t_us == now)
+            .filter(|a| a.flags & 1 == 1 && a.t_us == us(t))
         else {
-            continue;
+            return;
         };
         let err = att_error(&world.att.q, &Q::from(tm.q.map(f64::from)));
         let sig = [tm.sigma[0], tm.sigma[1], tm.sigma[2]].map(f64::from);
         let bias_err = bias_eff - V3::from(tm.bias_rad_s.map(f64::from));
-        let in_series = opts.series_every > 0 && k % opts.series_every == 0;
+        let every = step.opts.series_every;
+        let in_series = every > 0 && step.k.is_multiple_of(every);
         let scored = t >= sc.metrics_from_s - 1e-9;
-        if !(scored || in_series || logs.is_some()) {
-            continue;
+        if !(scored || in_series || self.logs.is_some()) {
+            return;
         }
         let view = craft.filter();
         let p = view.map_or([[0.0; 6]; 6], |f| f.p);
-        if scored && let Some(o) = observer.as_deref_mut() {
+        if scored && let Some(o) = observer {
             o.step(&StepView {
                 t,
                 err,
                 q: view.map_or([f32::NAN; 4], |f| f.q),
                 p: &p,
-                ground: &ground,
+                ground,
             });
         }
-        if logs.is_some() || in_series {
+        if self.logs.is_some() || in_series {
             let pa = M3::from_fn(|i, j| f64::from(p[i][j]));
             let nees_att = pa
                 .try_inverse()
@@ -357,9 +461,9 @@ pub fn fly(
                 trace_p: (0..6).map(|i| f64::from(p[i][i])).sum(),
             };
             if in_series {
-                series.push(snap);
+                self.series.push(snap);
             }
-            if let Some(l) = logs.as_mut() {
+            if let Some(l) = self.logs.as_mut() {
                 l.samples.push(snap);
                 l.est.push(EstRow {
                     t,
@@ -370,38 +474,69 @@ pub fn fly(
             }
         }
         if scored {
-            acc.add(&err, &bias_err, &sig, &p);
+            self.acc.add(&err, &bias_err, &sig, &p);
         }
     }
-    let wall = started.elapsed().as_secs_f64();
-    let [star, sun1, sun2, mag] = craft.counts();
-    let used = PerSensor {
-        star: star.fused,
-        sun1: sun1.fused,
-        sun2: sun2.fused,
-        mag: mag.fused,
-    };
-    let gated = PerSensor {
-        star: star.gated,
-        sun1: sun1.gated,
-        sun2: sun2.gated,
-        mag: mag.gated,
-    };
-    let mut mounting = std::collections::BTreeMap::new();
-    for (name, m, e) in [
+}
+
+/// The sensors' mountings as flown and their knowledge errors, for the summary.
+fn mountings(inst: &Instruments) -> std::collections::BTreeMap<String, Mounting> {
+    [
         ("sun1", &inst.sun_mounts[0], inst.mount_errors[0]),
         ("sun2", &inst.sun_mounts[1], inst.mount_errors[1]),
         ("star", &inst.star_mount, inst.mount_errors[2]),
         ("mag", &inst.mag_mount, inst.mount_errors[3]),
-    ] {
-        mounting.insert(
-            name.to_string(),
-            Mounting {
-                dcm_body_to_sensor: rows(m),
-                knowledge_error_deg: (e * (180.0 / std::f64::consts::PI)).into(),
-            },
-        );
-    }
+    ]
+    .into_iter()
+    .map(|(name, m, e)| {
+        let mounting = Mounting {
+            dcm_body_to_sensor: rows(m),
+            knowledge_error_deg: (e * (180.0 / std::f64::consts::PI)).into(),
+        };
+        (name.to_string(), mounting)
+    })
+    .collect()
+}
+
+/// Frames and readings the application refused, from its last status packet.
+fn rejected(ground: &Ground) -> u64 {
+    ground.status.map_or(0, |s| {
+        let c = s.counters;
+        [
+            c.imu_faults,
+            c.sun_faults,
+            c.star_faults,
+            c.star_invalid,
+            c.mag_invalid,
+            c.gps_errors,
+        ]
+        .iter()
+        .map(|&x| u64::from(x))
+        .sum()
+    })
+}
+
+/// The run's summary from what it accumulated.
+#[allow(clippy::too_many_arguments)]
+fn summarize(
+    sc: &Scenario,
+    seed: u64,
+    world: &World,
+    inst: &Instruments,
+    craft: &dyn Spacecraft,
+    ground: &Ground,
+    tally: &Tally,
+    n_steps: usize,
+    wall: f64,
+) -> Summary {
+    let acc = &tally.acc;
+    let [star, sun1, sun2, mag] = craft.counts();
+    let per = |f: fn(&Counts) -> u32| PerSensor {
+        star: f(&star),
+        sun1: f(&sun1),
+        sun2: f(&sun2),
+        mag: f(&mag),
+    };
     let mean = |x: f64| {
         if acc.n > 0 {
             x / acc.n as f64
@@ -409,7 +544,11 @@ pub fn fly(
             f64::NAN
         }
     };
-    let summary = Summary {
+    let rms_from = |ss: f64, n: u64| (ss / n.max(1) as f64).sqrt();
+    let (field_ss, field_n, field_max) = inst.field_error;
+    let (albedo_ss, albedo_n, albedo_max) = inst.albedo_error;
+    let duration_s = n_steps as f64 * sc.step_s;
+    Summary {
         scenario: sc.name.clone(),
         seed,
         raan_deg: sc.orbit.raan_deg,
@@ -418,16 +557,13 @@ pub fn fly(
         epoch_utc: sc.epoch_utc.clone(),
         field_model: sc.field.truth.name().into(),
         flight_field_model: sc.field.flight.name().into(),
-        onboard_field_error_nt: {
-            let (ss, n, max) = inst.field_error;
-            [(ss / n.max(1) as f64).sqrt() * 1e9, max * 1e9]
-        },
-        sun_albedo_error_deg: {
-            let (ss, n, max) = inst.albedo_error;
-            [(ss / n.max(1) as f64).sqrt().to_degrees(), max.to_degrees()]
-        },
-        mounting,
-        duration_s: n_steps as f64 * dt,
+        onboard_field_error_nt: [rms_from(field_ss, field_n) * 1e9, field_max * 1e9],
+        sun_albedo_error_deg: [
+            rms_from(albedo_ss, albedo_n).to_degrees(),
+            albedo_max.to_degrees(),
+        ],
+        mounting: mountings(inst),
+        duration_s,
         metrics_from_s: sc.metrics_from_s,
         scored_steps: acc.n,
         rms_deg: acc.rms(&acc.err2).map(f64::to_degrees),
@@ -439,47 +575,22 @@ pub fn fly(
         },
         bias_rms_deg_s: acc.rms(&acc.bias2).map(f64::to_degrees),
         sigma_rms_deg: acc.rms(&acc.sig2).map(f64::to_degrees),
-        in_3sigma: acc.in3.map(|c| {
-            if acc.n > 0 {
-                c as f64 / acc.n as f64
-            } else {
-                f64::NAN
-            }
-        }),
+        in_3sigma: acc.in3.map(|c| mean(c as f64)),
         nees_mean: mean(acc.nees),
         nees_axis_mean: acc.nes.map(mean),
         nis_mean: acc.nis_mean(),
-        used,
-        gated,
-        initialised_at_s: initialised_at,
+        used: per(|c| c.fused),
+        gated: per(|c| c.gated),
+        initialised_at_s: tally.initialised_at.unwrap_or(f64::NAN),
         mode_transitions: ground.status.map_or(0, |s| s.mode_transitions),
         telemetry_frames: ground.frames,
         telemetry_errors: ground.errors,
         telemetry_lost: ground.lost,
-        rejected: ground.status.map_or(0, |s| {
-            let c = s.counters;
-            [
-                c.imu_faults,
-                c.sun_faults,
-                c.star_faults,
-                c.star_invalid,
-                c.mag_invalid,
-                c.gps_errors,
-            ]
-            .iter()
-            .map(|&x| u64::from(x))
-            .sum()
-        }),
+        rejected: rejected(ground),
         filter_inits: ground.status.map_or(0, |s| s.counters.inits),
         wall_s: wall,
-        speed_factor: n_steps as f64 * dt / wall,
-    };
-    Ok(RunResult {
-        summary,
-        logs,
-        series,
-        instructions,
-    })
+        speed_factor: duration_s / wall,
+    }
 }
 
 /// One step's truth, the gyro sample and the measurements the application offered its

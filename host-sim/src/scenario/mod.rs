@@ -814,77 +814,73 @@ impl Scenario {
         for f in &self.faults {
             f.validate()?;
         }
-        let pos = |x: f64, k: &str| {
-            if x.is_finite() && x > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{k} must be positive, got {x}"))
-            }
-        };
-        let nonneg = |x: f64, k: &str| {
-            if x.is_finite() && x >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("{k} must be ≥ 0, got {x}"))
-            }
-        };
-        pos(self.step_s, "step_s")?;
+        self.check_figures()?;
+        self.check_outages_and_gyro()?;
+        self.check_epoch_and_fields()?;
+        self.check_orbit_and_body()?;
+        self.check_rates()?;
+        Ok(())
+    }
+
+    /// The figures that must be positive or non-negative, and the sensors' timing.
+    fn check_figures(&self) -> Result<(), String> {
+        positive(self.step_s, "step_s")?;
         if let Some(d) = self.duration_s {
-            pos(d, "duration_s")?;
+            positive(d, "duration_s")?;
         }
-        nonneg(self.metrics_from_s, "metrics_from_s")?;
-        pos(self.orbit.altitude_km, "orbit.altitude_km")?;
+        non_negative(self.metrics_from_s, "metrics_from_s")?;
+        positive(self.orbit.altitude_km, "orbit.altitude_km")?;
         if !(0.0..1.0).contains(&self.orbit.eccentricity) {
             return Err(format!(
                 "orbit.eccentricity must be in [0, 1), got {}",
                 self.orbit.eccentricity
             ));
         }
-        pos(self.magnetometer.rate_hz, "magnetometer.rate_hz")?;
-        pos(self.magnetometer.noise_t, "magnetometer.noise_t")?;
-        pos(self.sun_sensors.rate_hz, "sun_sensors.rate_hz")?;
-        pos(
+        positive(self.magnetometer.rate_hz, "magnetometer.rate_hz")?;
+        positive(self.magnetometer.noise_t, "magnetometer.noise_t")?;
+        positive(self.sun_sensors.rate_hz, "sun_sensors.rate_hz")?;
+        positive(
             self.sun_sensors.filter_sigma_deg,
             "sun_sensors.filter_sigma_deg",
         )?;
-        nonneg(
+        non_negative(
             self.sun_sensors.filter_correlated_deg,
             "sun_sensors.filter_correlated_deg",
         )?;
-        pos(
+        positive(
             self.sun_sensors.filter_correlation_s,
             "sun_sensors.filter_correlation_s",
         )?;
-        pos(self.star_tracker.rate_hz, "star_tracker.rate_hz")?;
-        nonneg(
+        positive(self.star_tracker.rate_hz, "star_tracker.rate_hz")?;
+        non_negative(
             self.star_tracker.mount_error_deg,
             "star_tracker.mount_error_deg",
         )?;
-        nonneg(
+        non_negative(
             self.sun_sensors.mount_error_deg,
             "sun_sensors.mount_error_deg",
         )?;
-        nonneg(
+        non_negative(
             self.magnetometer.mount_error_deg,
             "magnetometer.mount_error_deg",
         )?;
-        pos(
+        positive(
             self.star_tracker.accuracy_arcsec_3sigma,
             "star_tracker.accuracy_arcsec_3sigma",
         )?;
-        pos(
+        positive(
             self.star_tracker.roll_arcsec_3sigma,
             "star_tracker.roll_arcsec_3sigma",
         )?;
         if !(self.filter.gate_probability > 0.0 && self.filter.gate_probability <= 1.0) {
             return Err("filter.gate_probability must be in (0, 1]".into());
         }
-        nonneg(self.star_tracker.latency_s, "star_tracker.latency_s")?;
-        nonneg(
+        non_negative(self.star_tracker.latency_s, "star_tracker.latency_s")?;
+        non_negative(
             self.star_tracker.clock_jitter_s,
             "star_tracker.clock_jitter_s",
         )?;
-        nonneg(self.gyro.sample_jitter_s, "gyro.sample_jitter_s")?;
+        non_negative(self.gyro.sample_jitter_s, "gyro.sample_jitter_s")?;
         if self.star_tracker.clock_offset_s.abs() > 1.0 || self.star_tracker.clock_offset_s.is_nan()
         {
             return Err(format!(
@@ -904,17 +900,22 @@ impl Scenario {
         if self.star_tracker.latency_s > self.filter.max_latency_s {
             return Err("star_tracker.latency_s exceeds filter.max_latency_s".into());
         }
-        nonneg(self.gps.position_sigma_m, "gps.position_sigma_m")?;
-        nonneg(self.gps.velocity_sigma_m_s, "gps.velocity_sigma_m_s")?;
-        nonneg(self.gps.leap_s, "gps.leap_s")?;
-        nonneg(
+        non_negative(self.gps.position_sigma_m, "gps.position_sigma_m")?;
+        non_negative(self.gps.velocity_sigma_m_s, "gps.velocity_sigma_m_s")?;
+        non_negative(self.gps.leap_s, "gps.leap_s")?;
+        non_negative(
             self.ground.state_vector_sigma_m,
             "ground.state_vector_sigma_m",
         )?;
-        nonneg(
+        non_negative(
             self.ground.state_vector_sigma_m_s,
             "ground.state_vector_sigma_m_s",
         )?;
+        Ok(())
+    }
+
+    /// Outage intervals, the tick rate, and the gyro's figures.
+    fn check_outages_and_gyro(&self) -> Result<(), String> {
         for (k, list) in [
             ("gps.outages", &self.gps.outages),
             ("star_tracker.outages", &self.star_tracker.outages),
@@ -935,13 +936,13 @@ impl Scenario {
                 self.step_s
             ));
         }
-        pos(self.gyro.arw_deg_sqrt_s, "gyro.arw_deg_sqrt_s")?;
-        nonneg(self.gyro.rrw_deg_s_sqrt_s, "gyro.rrw_deg_s_sqrt_s")?;
-        nonneg(
+        positive(self.gyro.arw_deg_sqrt_s, "gyro.arw_deg_sqrt_s")?;
+        non_negative(self.gyro.rrw_deg_s_sqrt_s, "gyro.rrw_deg_s_sqrt_s")?;
+        non_negative(
             self.gyro.bias_instability_deg_s,
             "gyro.bias_instability_deg_s",
         )?;
-        pos(
+        positive(
             self.gyro.bias_instability_tau_s,
             "gyro.bias_instability_tau_s",
         )?;
@@ -951,6 +952,11 @@ impl Scenario {
                 self.gyro.range_deg_s
             ));
         }
+        Ok(())
+    }
+
+    /// The epoch against the field models' validity windows.
+    fn check_epoch_and_fields(&self) -> Result<(), String> {
         let epoch = crate::truth::astro::Epoch::parse(&self.epoch_utc)
             .map_err(|e| format!("epoch_utc: {e}"))?;
         // WMM2025 is valid 2025.0–2030.0 (NOAA/BGS, the model's own validity window).
@@ -980,6 +986,11 @@ impl Scenario {
                 self.epoch_utc
             ));
         }
+        Ok(())
+    }
+
+    /// The orbit's perigee, the sun sensors' optics, the inertia.
+    fn check_orbit_and_body(&self) -> Result<(), String> {
         let a_km = crate::truth::orbit::RE * 1e-3 + self.orbit.altitude_km;
         let perigee_km = a_km * (1.0 - self.orbit.eccentricity) - crate::truth::orbit::RE * 1e-3;
         if perigee_km <= 0.0 {
@@ -1017,6 +1028,12 @@ impl Scenario {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Every sensor's rate a whole division of the tick; enough sensors to start.
+    fn check_rates(&self) -> Result<(), String> {
+        let tick_hz = 1.0 / self.step_s;
         for (k, on, hz) in [
             (
                 "magnetometer.rate_hz",
@@ -1048,5 +1065,23 @@ impl Scenario {
             );
         }
         Ok(())
+    }
+}
+
+/// `x` must be finite and positive; the message names key `k`.
+fn positive(x: f64, k: &str) -> Result<(), String> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{k} must be positive, got {x}"))
+    }
+}
+
+/// `x` must be finite and ≥ 0; the message names key `k`.
+fn non_negative(x: f64, k: &str) -> Result<(), String> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{k} must be ≥ 0, got {x}"))
     }
 }
