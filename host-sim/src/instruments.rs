@@ -161,66 +161,29 @@ impl Instruments {
             Rc::new(RefCell::new(SunScene::default())),
         ];
         let solution = Rc::new(RefCell::new(None::<StarSolution>));
-        let [m1, m2] = maps;
-        let sun_dev = |i: usize, addr: u8, map: SpatialError| {
-            Ss411Device::new(addr, sc.sun_sensors.fov_deg, scenes[i].clone()).with_errors(
-                SunErrors {
-                    map,
-                    white_rad: sc.sun_sensors.white_deg * deg,
-                    rng: rng_for(seed, Stream::SunSensor(i)),
-                },
-            )
-        };
-        // Mounting errors from their own stream: scenarios without them draw nothing
-        // else differently.
-        let mut rng_mount = rng_for(seed, Stream::Mounting);
+        let mounted = Mounted::draw(sc, seed);
         let mut rng_gm = rng_for(seed, Stream::GaussMarkov);
         let mut rng_ext = rng_for(seed, Stream::ExternalField);
-        let mut mount_err = |sd_deg: f64| randn3(&mut rng_mount) * (sd_deg * deg);
-        let mount_errors = [
-            mount_err(sc.sun_sensors.mount_error_deg),
-            mount_err(sc.sun_sensors.mount_error_deg),
-            mount_err(sc.star_tracker.mount_error_deg),
-            mount_err(sc.magnetometer.mount_error_deg),
-        ];
-        let turned = |e: &V3, nominal: M3| dcm(&qexp(e)) * nominal;
-        let sun_mounts = [
-            turned(&mount_errors[0], sun_mount(sc, 0)),
-            turned(&mount_errors[1], sun_mount(sc, 1)),
-        ];
-        let true_star_mount = turned(&mount_errors[2], star_mount(sc));
         let clock = Rc::new(std::cell::Cell::new(world.t));
-        let bus_faults: Vec<_> = sc
-            .faults
-            .iter()
-            .filter(|f| f.on_nsp_bus())
-            .cloned()
-            .collect();
         let protocol = ProtocolLog::default();
         let gps_receiver = Rc::new(RefCell::new(if sc.gps.factory_state {
             crate::wire::gps::Receiver::factory()
         } else {
             crate::wire::gps::Receiver::configured()
         }));
-        let devices = DeviceSet {
-            imu: AdisDevice::new(
-                feed.clone(),
-                protocol.clone(),
-                rng_for(seed, Stream::ImuDevice),
-            ),
-            suns: [sun_dev(0, 0x39, m1), sun_dev(1, 0x3A, m2)],
-            star: StarDevice::new(0x0E, sc.star_tracker.scalar_first, solution.clone()),
-            bus_noise: (!bus_faults.is_empty()).then(|| crate::wire::nsp::BusNoise {
-                faults: bus_faults,
-                clock: clock.clone(),
-                rng: rng_for(seed, Stream::NspBus),
-                flipped: 0,
-                dropped: 0,
-                late: Vec::new(),
-            }),
-            protocol: protocol.clone(),
-            gps_receiver: gps_receiver.clone(),
-        };
+        let devices = device_set(
+            sc,
+            seed,
+            maps,
+            DeviceLinks {
+                feed: &feed,
+                scenes: &scenes,
+                solution: &solution,
+                clock: &clock,
+                protocol: &protocol,
+                gps_receiver: &gps_receiver,
+            },
+        );
         let latency = sc.star_tracker.latency_s;
         let mut inst = Instruments {
             feed,
@@ -230,10 +193,10 @@ impl Instruments {
             gyro_sf,
             mag_sf,
             mag_bias,
-            sun_mounts,
-            star_mount: true_star_mount,
-            mag_mount: turned(&mount_errors[3], M3::identity()),
-            mount_errors,
+            sun_mounts: mounted.sun,
+            star_mount: mounted.star,
+            mag_mount: mounted.mag,
+            mount_errors: mounted.errors,
             rrw,
             gyro_sd: (arw * arw / dt + rrw * rrw * dt / 12.0).sqrt(),
             internal_w_prev: world.att.w,
@@ -265,7 +228,7 @@ impl Instruments {
                 sc.star_tracker.accuracy_arcsec_3sigma,
                 sc.star_tracker.roll_arcsec_3sigma,
             ) * (deg / 3.0 / 3600.0),
-            q_mount: dcm_to_q(&true_star_mount),
+            q_mount: dcm_to_q(&mounted.star),
             star_period: 1.0 / sc.star_tracker.rate_hz,
             latency,
             next_image: 0.0,
@@ -318,9 +281,28 @@ impl Instruments {
     /// (gyro over the last step when `stepped`), the sun sensors' view, and any star
     /// solution whose delivery time has come.
     pub fn observe(&mut self, world: &World, stepped: bool) {
-        let dt = self.sc.step_s;
         let t = world.t;
         self.clock.set(t);
+        self.apply_bias_steps(t);
+        let imu = self.imu_faults(t);
+        let gyro = self.gyro_sample(world, stepped, &imu);
+        self.last_gyro = gyro;
+        let a = dcm(&world.att.q);
+        let mag = self.magnetometer_sample(world, stepped, &a);
+        self.feed_imu(gyro, mag, &imu);
+        let sky = Sky::seen(world, &a);
+        for i in 0..2 {
+            self.sun_sensor_scene(i, world, &sky);
+        }
+        self.history.push_back((world.t, world.att.q));
+        while self.history.len() > self.history_len {
+            self.history.pop_front();
+        }
+        self.star_tracker_image(world, &sky);
+    }
+
+    /// Gyro bias steps whose time has come (each once).
+    fn apply_bias_steps(&mut self, t: f64) {
         let deg = std::f64::consts::PI / 180.0;
         for (i, f) in self.sc.faults.iter().enumerate() {
             if let Fault::GyroBiasStep {
@@ -335,9 +317,12 @@ impl Instruments {
                 self.triggered[i] = true;
             }
         }
-        let a = dcm(&world.att.q);
+    }
+
+    /// The gyro's sample over the step just ended (zero before the first step).
+    fn gyro_sample(&mut self, world: &World, stepped: bool, imu: &ImuFaults) -> V3 {
+        let dt = self.sc.step_s;
         let mut gyro = V3::zeros();
-        let imu = self.imu_faults(t);
         if stepped {
             let b_next = self.gyro_bias + randn3(&mut self.rng_gyro) * (self.rrw * dt.sqrt());
             // Discrete gyro model (Crassidis & Junkins §7.2.1) with scale/misalignment;
@@ -364,7 +349,13 @@ impl Instruments {
             };
             self.gyro_bias = b_next;
         }
-        self.last_gyro = gyro;
+        gyro
+    }
+
+    /// The magnetometer's reading in body axes, T, with its faults; the on-board
+    /// model's error against the field flown is accumulated.
+    fn magnetometer_sample(&mut self, world: &World, stepped: bool, a: &M3) -> V3 {
+        let t = world.t;
         let b_true = if self.sc.field.external_sigma_t > 0.0 {
             if stepped {
                 self.field_ext.step(&mut self.rng_ext);
@@ -377,132 +368,143 @@ impl Instruments {
         self.field_error.0 += db * db;
         self.field_error.1 += 1;
         self.field_error.2 = self.field_error.2.max(db);
-        let mut mag = self.mag_sf * (self.mag_mount * a * b_true)
+        let mut mag = self.mag_sf * (self.mag_mount * *a * b_true)
             + self.mag_bias
             + randn3(&mut self.rng_mag) * self.mag_noise_t;
         self.mag_faults(t, &mut mag);
-        {
-            let mut f = self.feed.borrow_mut();
-            if !imu.missed {
-                f.inputs = AdisInputs {
-                    gyro_rad_s: gyro.into(),
-                    mag_t: mag.into(),
-                    accel_m_s2: [0.0; 3],
-                    temperature_c: 25.0,
-                };
-                f.fresh = true;
-            }
-            f.reset |= imu.reset;
-            f.silent = imu.silent;
-            f.spi_ber = imu.spi_ber;
-            f.saturate_deg_s = imu.saturate_deg_s;
+        mag
+    }
+
+    /// Hand the IMU device its next sample and its fault state.
+    fn feed_imu(&mut self, gyro: V3, mag: V3, imu: &ImuFaults) {
+        let mut f = self.feed.borrow_mut();
+        if !imu.missed {
+            f.inputs = AdisInputs {
+                gyro_rad_s: gyro.into(),
+                mag_t: mag.into(),
+                accel_m_s2: [0.0; 3],
+                temperature_c: 25.0,
+            };
+            f.fresh = true;
         }
-        let s_body = a * world.sun_eci;
+        f.reset |= imu.reset;
+        f.silent = imu.silent;
+        f.spi_ber = imu.spi_ber;
+        f.saturate_deg_s = imu.saturate_deg_s;
+    }
+
+    /// What sun sensor `i` sees: the Sun, the Earth's light, its faults.
+    fn sun_sensor_scene(&mut self, i: usize, world: &World, sky: &Sky) {
+        let t = world.t;
         let r = world.orbit.r;
-        let nadir_body = a * (-r / r.norm());
-        // The Earth's angular radius seen from the spacecraft.
-        let earth_radius_rad = (crate::truth::orbit::RE / r.norm()).min(1.0).asin();
-        for i in 0..2 {
-            let on = |f: &Fault| match f {
-                Fault::SunDead { sensor, .. } => usize::from(*sensor) == i && f.active(t),
-                _ => false,
+        let Sky {
+            s_body,
+            nadir_body,
+            earth_radius_rad,
+        } = *sky;
+        let on = |f: &Fault| match f {
+            Fault::SunDead { sensor, .. } => usize::from(*sensor) == i && f.active(t),
+            _ => false,
+        };
+        let blind = |f: &Fault| match f {
+            Fault::SunBlind { sensor, .. } => usize::from(*sensor) == i && f.active(t),
+            _ => false,
+        };
+        let mut sun_s = self.sun_mounts[i] * s_body;
+        let mut eclipse = world.eclipse;
+        let albedo = self
+            .sc
+            .faults
+            .iter()
+            .filter(|f| f.active(t))
+            .filter_map(|f| match f {
+                Fault::SunAlbedo { sensor, ratio, .. } if usize::from(*sensor) == i => Some(*ratio),
+                _ => None,
+            })
+            .fold(0.0, f64::max);
+        if albedo > 0.0 {
+            // The false source: the point of the Earth's disc nearest the
+            // boresight (the boresight itself when it looks at the Earth).
+            let e = self.sun_mounts[i] * nadir_body;
+            let theta = e.z.clamp(-1.0, 1.0).acos();
+            let axis = e.cross(&V3::z());
+            let p = if axis.norm() < 1e-12 {
+                e
+            } else {
+                let k = axis.normalize();
+                let a = theta.min(earth_radius_rad);
+                e * a.cos() + k.cross(&e) * a.sin() + k * k.dot(&e) * (1.0 - a.cos())
             };
-            let blind = |f: &Fault| match f {
-                Fault::SunBlind { sensor, .. } => usize::from(*sensor) == i && f.active(t),
-                _ => false,
-            };
-            let mut sun_s = self.sun_mounts[i] * s_body;
-            let mut eclipse = world.eclipse;
-            let albedo = self
-                .sc
-                .faults
-                .iter()
-                .filter(|f| f.active(t))
-                .filter_map(|f| match f {
-                    Fault::SunAlbedo { sensor, ratio, .. } if usize::from(*sensor) == i => {
-                        Some(*ratio)
-                    }
-                    _ => None,
-                })
-                .fold(0.0, f64::max);
-            if albedo > 0.0 {
-                // The false source: the point of the Earth's disc nearest the
-                // boresight (the boresight itself when it looks at the Earth).
-                let e = self.sun_mounts[i] * nadir_body;
-                let theta = e.z.clamp(-1.0, 1.0).acos();
-                let axis = e.cross(&V3::z());
-                let p = if axis.norm() < 1e-12 {
-                    e
-                } else {
-                    let k = axis.normalize();
-                    let a = theta.min(earth_radius_rad);
-                    e * a.cos() + k.cross(&e) * a.sin() + k * k.dot(&e) * (1.0 - a.cos())
-                };
-                let cos_fov = self.sc.sun_sensors.fov_deg.to_radians().cos();
-                if p.z >= cos_fov {
-                    let sun_w = if !eclipse && sun_s.z >= cos_fov {
-                        1.0
-                    } else {
-                        0.0
-                    };
-                    sun_s = (sun_s * sun_w + p * albedo).normalize();
-                    eclipse = false;
-                }
-            }
-            let rho = self.sc.sun_sensors.albedo;
-            if rho > 0.0 {
-                let cos_fov = self.sc.sun_sensors.fov_deg.to_radians().cos();
-                let true_sun = self.sun_mounts[i] * s_body;
-                // The Earth's light changes with the orbit and attitude, slowly: it is
-                // worked out again once per sensor sample period (0.2 s at 5 Hz, when
-                // the orbit moves 0.013°), the Sun's own direction every step.
-                if t + 1e-9 >= self.albedo_cache[i].0 {
-                    self.albedo_cache[i] = (
-                        t + 1.0 / self.sc.sun_sensors.rate_hz.max(1e-3),
-                        crate::truth::albedo::earth_light(
-                            &(self.sun_mounts[i] * nadir_body),
-                            r.norm() / crate::truth::orbit::RE,
-                            &true_sun,
-                            cos_fov,
-                            rho,
-                        ),
-                    );
-                }
-                let light = self.albedo_cache[i].1;
-                let sun_w = if !world.eclipse && true_sun.z >= cos_fov {
-                    true_sun.z
+            let cos_fov = self.sc.sun_sensors.fov_deg.to_radians().cos();
+            if p.z >= cos_fov {
+                let sun_w = if !eclipse && sun_s.z >= cos_fov {
+                    1.0
                 } else {
                     0.0
                 };
-                let v = true_sun * sun_w + light.vector;
-                if sun_w + light.irradiance >= self.sc.sun_sensors.detect_fraction {
-                    let apparent = v.normalize();
-                    if sun_w > 0.0 {
-                        let e = apparent.dot(&true_sun).clamp(-1.0, 1.0).acos();
-                        self.albedo_error.0 += e * e;
-                        self.albedo_error.1 += 1;
-                        self.albedo_error.2 = self.albedo_error.2.max(e);
-                    }
-                    // The combined light: a reading even in eclipse.
-                    sun_s = (sun_s * sun_w + light.vector).normalize();
-                    eclipse = false;
-                } else {
-                    eclipse = true;
-                }
+                sun_s = (sun_s * sun_w + p * albedo).normalize();
+                eclipse = false;
             }
-            *self.scenes[i].borrow_mut() = SunScene {
-                dead: self.sc.faults.iter().any(on),
-                blind: self.sc.faults.iter().any(blind),
-                sun_s: sun_s.into(),
-                eclipse,
-                temperature_c: 20.0,
+        }
+        let rho = self.sc.sun_sensors.albedo;
+        if rho > 0.0 {
+            let cos_fov = self.sc.sun_sensors.fov_deg.to_radians().cos();
+            let true_sun = self.sun_mounts[i] * s_body;
+            // The Earth's light changes with the orbit and attitude, slowly: it is
+            // worked out again once per sensor sample period (0.2 s at 5 Hz, when
+            // the orbit moves 0.013°), the Sun's own direction every step.
+            if t + 1e-9 >= self.albedo_cache[i].0 {
+                self.albedo_cache[i] = (
+                    t + 1.0 / self.sc.sun_sensors.rate_hz.max(1e-3),
+                    crate::truth::albedo::earth_light(
+                        &(self.sun_mounts[i] * nadir_body),
+                        r.norm() / crate::truth::orbit::RE,
+                        &true_sun,
+                        cos_fov,
+                        rho,
+                    ),
+                );
+            }
+            let light = self.albedo_cache[i].1;
+            let sun_w = if !world.eclipse && true_sun.z >= cos_fov {
+                true_sun.z
+            } else {
+                0.0
             };
+            let v = true_sun * sun_w + light.vector;
+            if sun_w + light.irradiance >= self.sc.sun_sensors.detect_fraction {
+                let apparent = v.normalize();
+                if sun_w > 0.0 {
+                    let e = apparent.dot(&true_sun).clamp(-1.0, 1.0).acos();
+                    self.albedo_error.0 += e * e;
+                    self.albedo_error.1 += 1;
+                    self.albedo_error.2 = self.albedo_error.2.max(e);
+                }
+                // The combined light: a reading even in eclipse.
+                sun_s = (sun_s * sun_w + light.vector).normalize();
+                eclipse = false;
+            } else {
+                eclipse = true;
+            }
         }
-        self.history.push_back((world.t, world.att.q));
-        while self.history.len() > self.history_len {
-            self.history.pop_front();
-        }
-        // The image taken at `next_image` is delivered `latency` later.
+        *self.scenes[i].borrow_mut() = SunScene {
+            dead: self.sc.faults.iter().any(on),
+            blind: self.sc.faults.iter().any(blind),
+            sun_s: sun_s.into(),
+            eclipse,
+            temperature_c: 20.0,
+        };
+    }
+
+    /// The star tracker's next solution, when its image is due (delivered `latency`
+    /// after it was taken), with its faults.
+    fn star_tracker_image(&mut self, world: &World, sky: &Sky) {
+        let deg = std::f64::consts::PI / 180.0;
+        let Sky {
+            s_body,
+            nadir_body,
+            earth_radius_rad,
+        } = *sky;
         if self.sc.star_tracker.enabled && world.t + 1e-9 >= self.next_image + self.latency {
             let q_img = truth_at(&self.history, self.next_image).unwrap_or(world.att.q);
             // Noise in the tracker frame: A(q_meas) = A(δq(n)) C A(q_true).
@@ -721,6 +723,115 @@ impl Instruments {
         let r = world.orbit.r + randn3(&mut self.rng_gps) * self.sc.ground.state_vector_sigma_m;
         let v = world.orbit.v + randn3(&mut self.rng_gps) * self.sc.ground.state_vector_sigma_m_s;
         (r.into(), v.into())
+    }
+}
+
+/// The sensors' mountings as flown: the nominal ones turned by drawn knowledge errors.
+struct Mounted {
+    /// The errors, rotation vectors, rad: sun 1, sun 2, star tracker, magnetometer.
+    errors: [V3; 4],
+    /// Body → sun sensor `i`.
+    sun: [M3; 2],
+    /// Body → star tracker.
+    star: M3,
+    /// Body → magnetometer.
+    mag: M3,
+}
+
+impl Mounted {
+    /// Mounting errors from their own stream: scenarios without them draw nothing
+    /// else differently.
+    fn draw(sc: &Scenario, seed: u64) -> Mounted {
+        let deg = std::f64::consts::PI / 180.0;
+        let mut rng_mount = rng_for(seed, Stream::Mounting);
+        let mut mount_err = |sd_deg: f64| randn3(&mut rng_mount) * (sd_deg * deg);
+        let errors = [
+            mount_err(sc.sun_sensors.mount_error_deg),
+            mount_err(sc.sun_sensors.mount_error_deg),
+            mount_err(sc.star_tracker.mount_error_deg),
+            mount_err(sc.magnetometer.mount_error_deg),
+        ];
+        let turned = |e: &V3, nominal: M3| dcm(&qexp(e)) * nominal;
+        Mounted {
+            sun: [
+                turned(&errors[0], sun_mount(sc, 0)),
+                turned(&errors[1], sun_mount(sc, 1)),
+            ],
+            star: turned(&errors[2], star_mount(sc)),
+            mag: turned(&errors[3], M3::identity()),
+            errors,
+        }
+    }
+}
+
+/// What the instruments share with their devices.
+struct DeviceLinks<'a> {
+    feed: &'a Rc<RefCell<AdisFeed>>,
+    scenes: &'a [Rc<RefCell<SunScene>>; 2],
+    solution: &'a Rc<RefCell<Option<StarSolution>>>,
+    clock: &'a Rc<std::cell::Cell<f64>>,
+    protocol: &'a ProtocolLog,
+    gps_receiver: &'a Rc<RefCell<crate::wire::gps::Receiver>>,
+}
+
+/// The wire-level devices on the links the instruments drive, with the sun sensors'
+/// drawn spatial errors `maps` and the bus faults of the scenario.
+fn device_set(sc: &Scenario, seed: u64, maps: [SpatialError; 2], l: DeviceLinks<'_>) -> DeviceSet {
+    let deg = std::f64::consts::PI / 180.0;
+    let [m1, m2] = maps;
+    let sun_dev = |i: usize, addr: u8, map: SpatialError| {
+        Ss411Device::new(addr, sc.sun_sensors.fov_deg, l.scenes[i].clone()).with_errors(SunErrors {
+            map,
+            white_rad: sc.sun_sensors.white_deg * deg,
+            rng: rng_for(seed, Stream::SunSensor(i)),
+        })
+    };
+    let bus_faults: Vec<_> = sc
+        .faults
+        .iter()
+        .filter(|f| f.on_nsp_bus())
+        .cloned()
+        .collect();
+    DeviceSet {
+        imu: AdisDevice::new(
+            l.feed.clone(),
+            l.protocol.clone(),
+            rng_for(seed, Stream::ImuDevice),
+        ),
+        suns: [sun_dev(0, 0x39, m1), sun_dev(1, 0x3A, m2)],
+        star: StarDevice::new(0x0E, sc.star_tracker.scalar_first, l.solution.clone()),
+        bus_noise: (!bus_faults.is_empty()).then(|| crate::wire::nsp::BusNoise {
+            faults: bus_faults,
+            clock: l.clock.clone(),
+            rng: rng_for(seed, Stream::NspBus),
+            flipped: 0,
+            dropped: 0,
+            late: Vec::new(),
+        }),
+        protocol: l.protocol.clone(),
+        gps_receiver: l.gps_receiver.clone(),
+    }
+}
+
+/// The Sun and the Earth as the body sees them this step.
+#[derive(Debug, Clone, Copy)]
+struct Sky {
+    /// Unit Sun vector, body axes.
+    s_body: V3,
+    /// Unit nadir vector, body axes.
+    nadir_body: V3,
+    /// The Earth's angular radius seen from the spacecraft, rad.
+    earth_radius_rad: f64,
+}
+
+impl Sky {
+    fn seen(world: &World, a: &M3) -> Sky {
+        let r = world.orbit.r;
+        Sky {
+            s_body: a * world.sun_eci,
+            nadir_body: a * (-r / r.norm()),
+            earth_radius_rad: (crate::truth::orbit::RE / r.norm()).min(1.0).asin(),
+        }
     }
 }
 

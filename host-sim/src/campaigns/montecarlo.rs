@@ -504,32 +504,12 @@ fn aggregate(
     let in3 = mean3(&|s| s.in_3sigma);
     let p95 = [0, 1, 2].map(|i| percentile(runs.iter().map(|s| s.rms_deg[i]).collect(), 0.95));
 
-    // Attitude NEES at each common sample time with t ≥ metrics_from_s (runs may
-    // initialise at different times, so align on time, not index).
-    let aligned = align(&series);
-    let mut nees_series = Vec::new();
-    if let Some(first) = aligned.first() {
-        for k in 0..first.len() {
-            let t = first[k].t;
-            if t < sc.metrics_from_s {
-                continue;
-            }
-            let m = aligned.iter().map(|s| s[k].nees_att).sum::<f64>() / n;
-            nees_series.push((t, m));
-        }
-    }
-    let (lo, hi) = chi2_mean_band(3.0 * n);
-    let band = (3.0 * lo, 3.0 * hi);
-    let inside = nees_series
-        .iter()
-        .filter(|(_, m)| *m >= band.0 && *m <= band.1)
-        .count();
-    let frac = if nees_series.is_empty() {
-        f64::NAN
-    } else {
-        inside as f64 / nees_series.len() as f64
-    };
-    let nees_mean = nees_series.iter().map(|x| x.1).sum::<f64>() / nees_series.len().max(1) as f64;
+    let NeesOverTime {
+        series: nees_series,
+        band,
+        frac,
+        mean: nees_mean,
+    } = NeesOverTime::of(sc, &series, n);
 
     let mut tests = vec![
         // Averaging over time as well as runs only narrows the spread, so the N-run
@@ -558,6 +538,86 @@ fn aggregate(
             pass: in3[i] >= 0.97,
         });
     }
+    tests.extend(nis_tests(sc, &runs));
+    let pass = tests.iter().all(|t| t.pass) && failures.is_empty();
+    let aggregate = Aggregate {
+        scenario: sc.name.clone(),
+        master_seed,
+        runs: runs.len(),
+        rms_mean_deg: rms_mean,
+        rms_p95_deg: p95,
+        sigma_mean_deg: sigma_mean,
+        bias_rms_mean_deg_s: bias_mean,
+        in_3sigma: in3,
+        nees_att_mean: nees_mean,
+        nees_time_fraction_inside: frac,
+        tests,
+        pass,
+        failures,
+    };
+    MonteCarlo {
+        runs,
+        series,
+        aggregate,
+        nees_series,
+        nees_band: band,
+        scenario: sc.clone(),
+        wall_s: 0.0,
+    }
+}
+
+/// The attitude NEES of a set of runs along time and its 95 % band.
+struct NeesOverTime {
+    /// (t, mean over the runs) at each common sample time from `metrics_from_s`.
+    series: Vec<(f64, f64)>,
+    /// The band of N runs × 3 dof.
+    band: (f64, f64),
+    /// Fraction of the sample times inside the band.
+    frac: f64,
+    /// The mean over runs and time.
+    mean: f64,
+}
+
+impl NeesOverTime {
+    fn of(sc: &Scenario, series: &[Series], n: f64) -> NeesOverTime {
+        // Attitude NEES at each common sample time with t ≥ metrics_from_s (runs may
+        // initialise at different times, so align on time, not index).
+        let aligned = align(series);
+        let mut nees_series = Vec::new();
+        if let Some(first) = aligned.first() {
+            for k in 0..first.len() {
+                let t = first[k].t;
+                if t < sc.metrics_from_s {
+                    continue;
+                }
+                let m = aligned.iter().map(|s| s[k].nees_att).sum::<f64>() / n;
+                nees_series.push((t, m));
+            }
+        }
+        let (lo, hi) = chi2_mean_band(3.0 * n);
+        let band = (3.0 * lo, 3.0 * hi);
+        let inside = nees_series
+            .iter()
+            .filter(|(_, m)| *m >= band.0 && *m <= band.1)
+            .count();
+        let frac = if nees_series.is_empty() {
+            f64::NAN
+        } else {
+            inside as f64 / nees_series.len() as f64
+        };
+        let nees_mean =
+            nees_series.iter().map(|x| x.1).sum::<f64>() / nees_series.len().max(1) as f64;
+        NeesOverTime {
+            series: nees_series,
+            band,
+            frac,
+            mean: nees_mean,
+        }
+    }
+}
+
+/// The NIS tests, one per sensor that fused anything.
+fn nis_tests(sc: &Scenario, runs: &[Summary]) -> Vec<Test> {
     // NIS per sensor: the mean over runs of each run's mean NIS, against its degrees of
     // freedom (3 for the star tracker; 2 for a unit-vector sensor, whose residual has
     // no component along the prediction), within ±15 %.
@@ -569,6 +629,7 @@ fn aggregate(
             Some(v.iter().sum::<f64>() / v.len() as f64)
         }
     };
+    let mut tests = Vec::new();
     for (name, dof, value) in [
         ("star", 3.0, nis(&|s| s.nis_mean.star)),
         ("sun1", 2.0, nis(&|s| s.nis_mean.sun1)),
@@ -602,31 +663,7 @@ fn aggregate(
             });
         }
     }
-    let pass = tests.iter().all(|t| t.pass) && failures.is_empty();
-    let aggregate = Aggregate {
-        scenario: sc.name.clone(),
-        master_seed,
-        runs: runs.len(),
-        rms_mean_deg: rms_mean,
-        rms_p95_deg: p95,
-        sigma_mean_deg: sigma_mean,
-        bias_rms_mean_deg_s: bias_mean,
-        in_3sigma: in3,
-        nees_att_mean: nees_mean,
-        nees_time_fraction_inside: frac,
-        tests,
-        pass,
-        failures,
-    };
-    MonteCarlo {
-        runs,
-        series,
-        aggregate,
-        nees_series,
-        nees_band: band,
-        scenario: sc.clone(),
-        wall_s: 0.0,
-    }
+    tests
 }
 
 /// One row of `montecarlo.csv`: one run.

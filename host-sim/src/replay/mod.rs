@@ -81,50 +81,26 @@ pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String
         ));
     }
     // The reader refuses a row with more or fewer fields than the header.
-    for row in reader.records() {
-        let row = row.map_err(|e| table::error(path, &e))?;
-        let n = row.position().map_or(0, |p| p.line() as usize);
-        let at = |what: String| format!("{}:{n}: {what}", path.display());
-        let f: Vec<&str> = row.iter().collect();
-        let names = COLUMNS;
-        let num = |k: usize| -> Result<f64, String> {
-            let v: f64 = f[k]
-                .parse()
-                .map_err(|_| at(format!("column `{}`: `{}` is not a number", names[k], f[k])))?;
-            if v.is_finite() {
-                Ok(v)
-            } else {
-                Err(at(format!(
-                    "column `{}`: `{}` is not finite",
-                    names[k], f[k]
-                )))
-            }
+    for record in reader.records() {
+        let record = record.map_err(|e| table::error(path, &e))?;
+        let line = record.position().map_or(0, |p| p.line() as usize);
+        let row = Fields {
+            f: record.iter().collect(),
+            path,
+            line,
         };
-        let empty = |ks: &[usize]| -> Result<(), String> {
-            match ks.iter().find(|&&k| !f[k].is_empty()) {
-                Some(&k) => Err(at(format!(
-                    "column `{}` must be empty for a `{}` row, has `{}`",
-                    names[k], f[1], f[k]
-                ))),
-                None => Ok(()),
-            }
-        };
-        let t = num(0)?;
-        let t_us = us(t).ok_or_else(|| at(format!("column `t`: {t} s is out of range")))?;
-        let v3 = |a: usize| -> Result<[f32; 3], String> {
-            Ok([num(a)? as f32, num(a + 1)? as f32, num(a + 2)? as f32])
-        };
+        let t = row.num(0)?;
+        let t_us = us(t).ok_or_else(|| row.at(format!("column `t`: {t} s is out of range")))?;
         rec.rows += 1;
         // A gyro, sun or magnetometer row carries its tick's time; a star row its
         // image's.
-        let tick_time = f[1] != "star";
-        if tick_time {
+        if row.f[1] != "star" {
             if t < last_t {
-                return Err(at(format!(
+                return Err(row.at(format!(
                     "column `t`: {t} s is before the tick before it ({last_t} s)"
                 )));
             }
-            let new_tick = rec.ticks.last().is_none_or(|k| k.t_us != t_us) || f[1] == "gyro";
+            let new_tick = rec.ticks.last().is_none_or(|k| k.t_us != t_us) || row.f[1] == "gyro";
             if new_tick {
                 rec.ticks.push(Tick {
                     t_us,
@@ -135,18 +111,78 @@ pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String
             last_t = t;
         }
         let Some(tick) = rec.ticks.last_mut() else {
-            return Err(at("a `star` row before any tick".into()));
+            return Err(row.at("a `star` row before any tick".into()));
         };
-        match f[1] {
+        row.add_to(tick, t_us, mag_noise_t, &q_mount)?;
+    }
+    Ok(rec)
+}
+
+/// One data row of `measurements.csv`, read with errors that name the file, the line
+/// and the column.
+struct Fields<'a> {
+    f: Vec<&'a str>,
+    path: &'a Path,
+    line: usize,
+}
+
+impl Fields<'_> {
+    fn at(&self, what: String) -> String {
+        format!("{}:{}: {what}", self.path.display(), self.line)
+    }
+
+    /// Column `k` as a finite number.
+    fn num(&self, k: usize) -> Result<f64, String> {
+        let (name, s) = (COLUMNS[k], self.f[k]);
+        let v: f64 = s
+            .parse()
+            .map_err(|_| self.at(format!("column `{name}`: `{s}` is not a number")))?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.at(format!("column `{name}`: `{s}` is not finite")))
+        }
+    }
+
+    /// Columns `a..a + 3` as a vector.
+    fn v3(&self, a: usize) -> Result<[f32; 3], String> {
+        Ok([
+            self.num(a)? as f32,
+            self.num(a + 1)? as f32,
+            self.num(a + 2)? as f32,
+        ])
+    }
+
+    /// Columns `ks` must be empty for this row's sensor.
+    fn empty(&self, ks: &[usize]) -> Result<(), String> {
+        match ks.iter().find(|&&k| !self.f[k].is_empty()) {
+            Some(&k) => Err(self.at(format!(
+                "column `{}` must be empty for a `{}` row, has `{}`",
+                COLUMNS[k], self.f[1], self.f[k]
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// The row's sample or measurement added to its tick.
+    fn add_to(
+        &self,
+        tick: &mut Tick,
+        t_us: u64,
+        mag_noise_t: f32,
+        q_mount: &Q,
+    ) -> Result<(), String> {
+        let row = self;
+        match row.f[1] {
             "gyro" => {
-                empty(&[5, 6, 7, 8])?;
-                tick.gyro = Some((v3(2)?, n));
+                row.empty(&[5, 6, 7, 8])?;
+                tick.gyro = Some((row.v3(2)?, row.line));
             }
             "sun1" | "sun2" | "mag" => {
-                empty(&[5])?;
-                let dir = v3(2)?;
-                let r = v3(6)?;
-                let slot = match f[1] {
+                row.empty(&[5])?;
+                let dir = row.v3(2)?;
+                let r = row.v3(6)?;
+                let slot = match row.f[1] {
                     "sun1" => 0,
                     "sun2" => 1,
                     _ => 2,
@@ -155,7 +191,7 @@ pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String
                 let sigma_rad = if slot == 2 {
                     let bn = norm(&r);
                     if bn <= 0.0 {
-                        return Err(at("columns `r1..r3`: a zero reference field".into()));
+                        return Err(row.at("columns `r1..r3`: a zero reference field".into()));
                     }
                     Some(mag_noise_t / bn)
                 } else {
@@ -169,13 +205,13 @@ pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String
                         t_us,
                         sigma_rad,
                     }),
-                    n,
+                    row.line,
                 ));
             }
             "star" => {
-                empty(&[6, 7, 8])?;
-                let q_body = Q::new(num(2)?, num(3)?, num(4)?, num(5)?);
-                let q_tr = qmul(&q_mount, &q_body);
+                row.empty(&[6, 7, 8])?;
+                let q_body = Q::new(row.num(2)?, row.num(3)?, row.num(4)?, row.num(5)?);
+                let q_tr = qmul(q_mount, &q_body);
                 tick.set.push((
                     Measurement::Star(StarMeasurement {
                         q_eci_to_tracker: [
@@ -186,17 +222,17 @@ pub fn read_measurements(path: &Path, sc: &Scenario) -> Result<Recording, String
                         ],
                         t_us,
                     }),
-                    n,
+                    row.line,
                 ));
             }
             other => {
-                return Err(at(format!(
+                return Err(row.at(format!(
                     "column `sensor`: `{other}` is not gyro, star, sun1, sun2 or mag"
                 )));
             }
         }
+        Ok(())
     }
-    Ok(rec)
 }
 
 /// What a replay counted. Nothing is dropped unseen: every row is fused, gated,

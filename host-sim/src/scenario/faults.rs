@@ -263,129 +263,42 @@ pub enum Fault {
 impl Fault {
     /// Start and duration, s.
     pub fn window(&self) -> (f64, f64) {
-        match *self {
-            Fault::StarOutage {
-                start_s,
-                duration_s,
-            }
-            | Fault::StarInvalid {
-                start_s,
-                duration_s,
-            }
-            | Fault::StarStuck {
-                start_s,
-                duration_s,
-            }
-            | Fault::StarOutlier {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::StarTimeOffset {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::SunDead {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::SunBlind {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::MagTorquer {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::MagSpike {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::MagStuckAxis {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::GyroBiasStep {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::UartBitFlips {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::NspDrop {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::NspDuplicate {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::NspSplit {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::NspLate {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::NspWrongAddress {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::ImuReset {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::McuReset {
-                start_s,
-                duration_s,
-            }
-            | Fault::ImuMissedReady {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::ImuJitter {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::GyroSaturation {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::SpiBitFlips {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::SunAlbedo {
-                start_s,
-                duration_s,
-                ..
-            }
-            | Fault::StarExclusion {
-                start_s,
-                duration_s,
-                ..
-            } => (start_s, duration_s),
+        // Every fault has a start and a duration; the macro spells the one pattern
+        // for each variant.
+        macro_rules! start_and_duration {
+            ($($v:ident),+ $(,)?) => {
+                match *self {
+                    $(Fault::$v { start_s, duration_s, .. })|+ => (start_s, duration_s),
+                }
+            };
         }
+        start_and_duration!(
+            StarOutage,
+            StarInvalid,
+            StarStuck,
+            StarOutlier,
+            StarTimeOffset,
+            SunDead,
+            SunBlind,
+            MagTorquer,
+            MagSpike,
+            MagStuckAxis,
+            GyroBiasStep,
+            UartBitFlips,
+            NspDrop,
+            NspDuplicate,
+            NspSplit,
+            NspLate,
+            NspWrongAddress,
+            ImuReset,
+            McuReset,
+            ImuMissedReady,
+            ImuJitter,
+            GyroSaturation,
+            SpiBitFlips,
+            SunAlbedo,
+            StarExclusion,
+        )
     }
 
     /// A fault of the NSP bus (applied by [`crate::wire::nsp::BusNoise`]).
