@@ -35,7 +35,7 @@ fn noise_constants(out: &std::path::Path) {
          /// Gyro rate random walk K, °/s/√s.\npub const GYRO_RRW_DEG_S_SQRT_S: f32 = {:e};\n\
          /// Magnetometer noise per axis, T ({}).\npub const MAG_NOISE_T: f32 = {:e};\n",
         // The thesis's Allan-variance figures and the ADIS16405 datasheet's
-        // magnetometer noise (SPEC §4).
+        // magnetometer noise (docs/simulator-defaults.md).
         noise.arw_deg_sqrt_s.unwrap_or(0.028),
         noise.rrw_deg_s_sqrt_s.unwrap_or(0.000_18),
         source,

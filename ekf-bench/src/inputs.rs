@@ -16,7 +16,7 @@ static DATA: &[u8] = include_bytes!("../data/thesis4-60s.bin");
 const RECORD: usize = 4 + 26 * 4;
 /// Step of the recording, µs.
 pub const STEP_US: u64 = 50_000;
-/// Magnetometer noise of the recording's scenario, T (ADIS16405, SPEC §4).
+/// Magnetometer noise of the recording's scenario, T (ADIS16405, docs/simulator-defaults.md).
 const MAG_NOISE_T: f32 = 1.25e-7;
 
 /// One recorded step.

@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release -p ekf-core --example synthetic`
 //!
-//! The truth turns at orbit rate about −y (SPEC §4), the gyro carries a 1 °/s bias
+//! The truth turns at orbit rate about −y (docs/simulator-defaults.md), the gyro carries a 1 °/s bias
 //! per axis and the ADIS16405 noise figures, and a 70″ (3σ) star tracker reports at
 //! 1 Hz. The filter starts 5° off with zero bias. Printed every 500 s: time, attitude
 //! error per axis and the filter's 1σ (degrees), and the bias error (°/s).

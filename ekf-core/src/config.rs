@@ -27,7 +27,7 @@ pub struct CorrelatedError {
     pub tau_s: f32,
 }
 
-/// Gyro noise model `ω̃ = ω + β + ηv`, `β̇ = ηu` (SPEC §3).
+/// Gyro noise model `ω̃ = ω + β + ηv`, `β̇ = ηu` (docs/filter.md).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct GyroNoise {
@@ -38,7 +38,7 @@ pub struct GyroNoise {
 }
 
 impl GyroNoise {
-    /// The ADIS16405 figures the thesis measured by Allan variance (SPEC §4):
+    /// The ADIS16405 figures the thesis measured by Allan variance (docs/simulator-defaults.md):
     /// N = 0.028 °/√s, K = 0.00018 °/√s³.
     #[must_use]
     pub fn adis16405() -> GyroNoise {
@@ -136,7 +136,7 @@ pub struct DatasheetFigures {
 }
 
 impl DatasheetFigures {
-    /// The thesis's sensor set (SPEC §4): ADIS16405 gyro (N = 0.028 °/√s,
+    /// The thesis's sensor set (docs/simulator-defaults.md): ADIS16405 gyro (N = 0.028 °/√s,
     /// K = 0.00018 °/√s³, initial bias 3 °/s, ±300 °/s), a body-aligned star tracker
     /// of 70″ (3σ) on every axis (the thesis's isotropic model), two
     /// SS-411 sun sensors at 0.1° rms mounted `R_y(20°)` (slot 0) and `R_y(160°)`
@@ -175,7 +175,7 @@ impl DatasheetFigures {
 /// The identity rotation, row-major.
 pub const IDENTITY3: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
-/// `R_y(a) = [[cos a, 0, −sin a], [0, 1, 0], [sin a, 0, cos a]]` (SPEC §4, the thesis's
+/// `R_y(a) = [[cos a, 0, −sin a], [0, 1, 0], [sin a, 0, cos a]]` (docs/conventions.md; the thesis's
 /// `DCM(2,a)`), `a` in degrees.
 #[must_use]
 pub fn rot_y(angle_deg: f32) -> [[f32; 3]; 3] {

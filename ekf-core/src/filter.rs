@@ -1,70 +1,9 @@
-//! The multiplicative quaternion EKF.
+//! The multiplicative quaternion EKF: propagation, sequential updates, late
+//! measurements, consider states and recovery around one [`Mekf`].
 //!
-//! # Error state and why it is taken in ECI axes
-//!
-//! The estimate is `q̂` (ECI → body) and `β̂`. The attitude error is the small rotation
-//! `δα` with `q = q̂ ⊗ δq(δα)`, i.e. `A(q) = A(q̂) (I − [δα×])`: a rotation about
-//! **ECI axes**; the bias error `δβ` is in body axes. This is the body-frame error of
-//! SPEC §3 (`δα_B = A(q̂) δα`) in other coordinates, so the filter is the same EKF, but
-//! its equations become cheaper (Markley & Crassidis 2014, §6.2 derive the body form):
-//!
-//! - `δα̇ = −A(q̂)ᵀ (δβ + ηv)`: the transition is `Φ = [[I, Φ₁₂], [0, I]]` with
-//!   `Φ₁₂ = −∫ A(q̂(τ))ᵀ dτ ≈ −Δt Āᵀ`, `Ā` the mean of `A(q̂)` at the two ends of the
-//!   step (error `O((|ω|Δt)²/12)` relative, 6e-6 at 10 °/s and 20 Hz), and the
-//!   process noise `Q₁₁ = (σv² Δt + σu² Δt³/3) I`, `Q₁₂ = (σu² Δt/2) Φ₁₂`,
-//!   `Q₂₂ = σu² Δt I` (isotropic noise stays isotropic under rotation). No `Φ₁₁`
-//!   rotation of the covariance is needed.
-//! - A vector sensor measuring `b = Mᵢ A(q) r` gives, rotated to ECI,
-//!   `Aᵀ(q̂) Mᵢᵀ b ≈ r + [r×] δα`: `H_α = [r×]`, projected on two axes `t₁, t₂` of the
-//!   plane perpendicular to `r` (2 degrees of freedom), and independent of `q̂`.
-//! - The star tracker's residual `2·vec(δq)/δq4` with `δq = q̂⁻¹ ⊗ q_meas` has
-//!   `H = [I 0]`.
-//!
-//! [`Mekf::estimate`] and [`Mekf::covariance`] report the body-frame figures
-//! (`A(q̂) P_αα A(q̂)ᵀ`).
-//!
-//! # Covariance updates
-//!
-//! Per measurement, `U = P Hᵀ`, `S = H U + R`, `K = U S⁻¹`, `P ← P − K S Kᵀ`, computed on
-//! the upper triangle only (rank 2 for a vector sensor, rank 3 for the star tracker).
-//! For the star tracker, whose 23″ σ meets a prior of up to 30° (a ratio of 2·10⁷, beyond
-//! f32's 1.7·10⁷), the observed block is computed as `(R S⁻¹) P_αα` and
-//! `(R S⁻¹) P_αβ` — the exact identity `I − P_αα S⁻¹ = R S⁻¹` — so nothing cancels and
-//! P stays positive definite; the textbook Joseph form `(I−KH)P(I−KH)ᵀ + KRKᵀ`, which
-//! shares that property at twice the cost, is kept in the tests as the reference.
-//!
-//! # Late measurements (exact correlation)
-//!
-//! A measurement of epoch `t_m` fused at `t_k > t_m`: with the error dynamics over the
-//! window `δx_k = Φ δx_m + w` (`Φ₁₂ = −W`, `W = ∫ A(q̂(τ))ᵀ dτ` from the gyro history
-//! integrated with the **current** bias, and `w` the process noise of the window, of
-//! covariance `Q_w`), the measurement `y = H_m δx_m + v` reads `y = H_m Φ⁻¹ (δx_k − w) + v`.
-//! Because `w` is part of `δx_k`, `Cov(δx_k, y) = (P − Q_w) Φ⁻ᵀ H_mᵀ` and
-//! `Cov(y) = H_m Φ⁻¹ (P − Q_w) Φ⁻ᵀ H_mᵀ + R`: the update is the ordinary one applied to
-//! `P̃ = P − Q_w` with `H = H_m Φ⁻¹ = [H_α, H_α W]`, and `P ← P̃⁺ + Q_w`. This is the
-//! stochastic-cloning result of Roumeliotis & Burdick (ICRA 2002) for a clone at
-//! `t_m`, without storing the clone: it is exact when no other measurement was fused
-//! inside the window (the star-only case). When something was fused (or P was reset or
-//! held at its ceiling) after `t_m`, only the process noise since that moment is
-//! certainly still in P, so `Q_w` covers only that span: `P − Q_w` is then the
-//! propagated covariance of that moment, positive semi-definite by construction, and the
-//! correlation is under-stated rather than over-stated (the conservative side).
-//! `Q_w` uses the closed form above with `Δt` = that span.
-//!
-//! # Consider states (correlated sensor errors)
-//!
-//! A vector sensor given a [`crate::CorrelatedError`] reads `b = (I − [c×]) M A(q) r + v`
-//! with `c = (c_x, c_y, 0)` a Gauss–Markov rotation of σ² and τ about its own axes. In ECI
-//! axes that is `b_I ≈ r + [r×](δα + Σ_k c_k d_k)` with `d_k = A(q̂)ᵀ Mᵀ e_k`, so its
-//! columns are `H_c = [h_j · d_k]`. The filter keeps `Cov(δx, c)` (6 × 2 per sensor)
-//! beside P and the stationary `Cov(c) = σ² I` implicitly, and applies the Schmidt
-//! (consider) update: with `U_x = P Hᵀ + Cov(δx, c) H_cᵀ`, `U_c = Cov(c, δx) Hᵀ +
-//! σ² H_cᵀ` and `S = H U_x + H_c U_c + R`, `δx = U_x S⁻¹ ν`, `P ← P − U_x S⁻¹ U_xᵀ`,
-//! `Cov(δx, c) ← Cov(δx, c) − U_x S⁻¹ U_cᵀ`; `c` itself is never corrected (the
-//! Schmidt–Kalman filter, S. F. Schmidt 1966).
-//! Every other measurement updates `Cov(δx, c)` too (its `H_c` is zero), and
-//! propagation maps it by `Φ` and `e^{−Δt/τ}`. Without correlated sensors none of this
-//! runs.
+//! The equations, why the attitude error is taken in ECI axes, and their sources are
+//! in the repository's `docs/filter.md`, included below.
+#![doc = include_str!("../../docs/filter.md")]
 
 use heapless::Deque;
 
@@ -225,7 +164,7 @@ struct Window {
 }
 
 /// A multiplicative quaternion extended Kalman filter (MEKF) for attitude and gyro
-/// bias, f32, fixed memory (SPEC §3).
+/// bias, f32, fixed memory (docs/filter.md).
 ///
 /// Call order: [`Mekf::new`], one of the `init_*` functions, then per gyro sample
 /// [`Mekf::propagate`] with its time stamp, and [`Mekf::update`] with whatever
@@ -388,7 +327,7 @@ impl<const H: usize> Mekf<H> {
         Ok(())
     }
 
-    /// Start from a star-tracker solution (SPEC §3: never from an assumed identity).
+    /// Start from a star-tracker solution (docs/filter.md: never from an assumed identity).
     pub fn init_from_star(
         &mut self,
         m: &StarMeasurement,
@@ -549,10 +488,8 @@ impl<const H: usize> Mekf<H> {
     ///   variance scale of the second-order error `½ δα × (δα × r)`, whose tangent
     ///   part has length `½ |δα| |δα × r|`, so a poorly known attitude does not
     ///   collapse P around a wrong answer. Uncertainty about `r` itself moves no
-    ///   reading and adds nothing (with `(½ tr P_αα)²`, a magnetometer-only eclipse,
-    ///   degrees uncertain about the field, made thesis-3 pessimistic: 100 runs,
-    ///   fraction of times with the NEES in band 0.842 → 0.855, and 0.898 → 0.910 with
-    ///   white, correctly weighted sun sensors).
+    ///   reading and adds nothing (docs/filter.md, "The vector sensors' second-order
+    ///   term", has the measurement that chose this form).
     ///
     /// Late measurements (older than a quarter step, up to
     /// [`FilterConfig::max_latency_s`]) are fused at their epoch with their exact

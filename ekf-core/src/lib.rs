@@ -5,7 +5,7 @@
 //! [`MAX_VECTOR_SENSORS`]) of vector sensors — sun sensors, magnetometers — each at its
 //! own rate, estimating the attitude quaternion and the gyro bias.
 //!
-//! - Conventions (SPEC §2; Markley & Crassidis 2014): quaternions scalar last, `q`
+//! - Conventions (docs/conventions.md; Markley & Crassidis 2014): quaternions scalar last, `q`
 //!   maps ECI to body, `A(q) = (q4² − |q₁:₃|²) I + 2 q₁:₃ q₁:₃ᵀ − 2 q4 [q₁:₃×]`,
 //!   `A(p ⊗ q) = A(p) A(q)`. SI units throughout; datasheet figures enter through
 //!   [`units`].

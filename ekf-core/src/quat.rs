@@ -1,4 +1,4 @@
-//! Quaternion algebra in the convention of SPEC §2 (Markley & Crassidis 2014, §2.9):
+//! Quaternion algebra in the convention of docs/conventions.md (Markley & Crassidis 2014, §2.9):
 //! scalar last, `q` rotates ECI into the body frame, and `⊗` is ordered so that
 //! `A(p ⊗ q) = A(p) A(q)`.
 
@@ -100,7 +100,7 @@ impl Quat {
         }
     }
 
-    /// Attitude matrix `A(q) = (q4² − |q₁:₃|²) I + 2 q₁:₃ q₁:₃ᵀ − 2 q4 [q₁:₃×]` (SPEC §2),
+    /// Attitude matrix `A(q) = (q4² − |q₁:₃|²) I + 2 q₁:₃ q₁:₃ᵀ − 2 q4 [q₁:₃×]` (docs/conventions.md),
     /// mapping ECI vectors into the body frame.
     #[must_use]
     pub fn attitude_matrix(&self) -> Mat3 {
@@ -154,7 +154,7 @@ impl Quat {
     }
 
     /// Attitude error `δθ = 2·vec(self ⊗ other⁻¹)`, sign chosen so the scalar part is
-    /// non-negative (SPEC §2). Small-angle rotation vector in the body frame.
+    /// non-negative (docs/conventions.md). Small-angle rotation vector in the body frame.
     #[must_use]
     pub fn error_from(&self, other: &Quat) -> Vec3 {
         self.mul(&other.inverse()).canonical().v * 2.0

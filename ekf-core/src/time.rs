@@ -2,7 +2,7 @@
 //!
 //! Every gyro sample and every measurement carries its own time stamp, never a sum of
 //! f32 steps: `0.05f32` is 7.45e-10 s long and `0.01f32` 2.2e-10 s short, so summed
-//! steps drift off the measurement tags within a minute (SPEC §3). A `u64` of µs holds
+//! steps drift off the measurement tags within a minute (docs/filter.md). A `u64` of µs holds
 //! 584 000 years, resolves any sample period to 1 µs with no accumulation, and costs a
 //! two-instruction subtraction on a 32-bit core where an f64 operation is a ~100
 //! instruction software routine.

@@ -25,7 +25,7 @@ pub fn arw_deg_per_sqrt_s(n: f32) -> f32 {
 /// Rate random walk K in °/s/√s (= °/√s³) to σu in rad/s^{3/2}.
 ///
 /// σu is the IEEE Std 952 coefficient K itself — not K/√3, the error the thesis made
-/// by taking the variance as K²/3 (SPEC §5 item 5).
+/// by taking the variance as K²/3 (docs/thesis-defects.md, item 5).
 #[must_use]
 pub fn rrw_deg_per_s_sqrt_s(k: f32) -> f32 {
     k * DEG
@@ -38,7 +38,7 @@ pub fn rrw_deg_per_hr_sqrt_hr(k: f32) -> f32 {
 }
 
 /// A per-axis 3σ figure in arcseconds (star-tracker datasheets) to 1σ in rad.
-/// `70″ 3σ → 1.131e-4 rad` (SPEC §4).
+/// `70″ 3σ → 1.131e-4 rad` (docs/simulator-defaults.md).
 #[must_use]
 pub fn arcsec_3sigma(a: f32) -> f32 {
     a / 3.0 * ARCSEC

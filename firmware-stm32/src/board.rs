@@ -1,4 +1,4 @@
-//! The board: every pin, bus, rate and priority in one place (the README's wiring
+//! The board: every pin, bus, rate and priority in one place (firmware-stm32/README.md's wiring
 //! table is this module).
 //!
 //! | signal | pin | peripheral | setting |
@@ -35,7 +35,7 @@ pub const NSP_BAUD: u32 = 115_200;
 pub const TM_BAUD: u32 = 115_200;
 /// Watchdog period, ms, nominal at the LSI's 32 kHz: 681–1 882 ms over its 17–47 kHz
 /// spread (STM32F405 datasheet), so the shortest is twice the longest tick the
-/// time-outs allow (README, "Timing budget").
+/// time-outs allow (firmware-stm32/README.md, "Timing budget").
 pub const WATCHDOG_MS: u32 = 1_000;
 /// With no data-ready edge for this long (three sample periods at 20 Hz), µs, the
 /// board's timer runs the tick.

@@ -17,7 +17,7 @@ use crate::board;
 
 /// The gyro and magnetometer noise figures, from `build.rs`: the thesis's and the
 /// datasheet's, or those of a `host-sim characterize` fragment when the firmware is
-/// built with `ADCS_NOISE_TOML=path/config.toml` (README, "Your own data").
+/// built with `ADCS_NOISE_TOML=path/config.toml` (host-sim/README.md, "Your own data").
 pub mod noise {
     include!(concat!(env!("OUT_DIR"), "/noise.rs"));
 }
@@ -111,7 +111,7 @@ pub fn adis_setup() -> AdisSetup {
 }
 
 /// The NSP exchanges' time-outs, sized so the longest tick stays well inside the
-/// watchdog's shortest period (README, "Timing budget"): an SS-411 request and its
+/// watchdog's shortest period (firmware-stm32/README.md, "Timing budget"): an SS-411 request and its
 /// reply are under 40 bytes (3.5 ms at 115 200 baud), so 10 ms; a star-tracker reply
 /// is up to 272 bytes (24 ms), so 40 ms.
 const SUN_REPLY_TIMEOUT_US: u32 = 10_000;
@@ -134,10 +134,11 @@ pub fn sun_config(address: u8) -> Ss411Config {
     }
 }
 
-/// The star tracker at its default address, 40 ms for its reply.
+/// The star tracker at its address on the bus, 40 ms for its reply.
 #[must_use]
 pub fn star_config() -> StarTrackerConfig {
     StarTrackerConfig {
+        address: flight::ports::NSP_ADDRESSES.star_tracker,
         link: LinkConfig {
             reply_timeout_us: STAR_REPLY_TIMEOUT_US,
             ..LinkConfig::default()

@@ -9,7 +9,7 @@
 //! | 2 | `SysTick`, 1 kHz | when no data-ready edge has come for [`board::FALLBACK_AFTER_US`], raise a tick every 50 ms of TIM2 board time, without the IMU |
 //! | 0 | `idle`: the tick | GPS bring-up, GPS and command bytes into the application, `FlightApp::tick` (IMU burst, propagation, NSP polls, fusion, telemetry), watchdog |
 //!
-//! The boot, in order (README, "Bench bring-up"): the RS-485 driver enable low and the
+//! The boot, in order (firmware-stm32/README.md, "Bench bring-up"): the RS-485 driver enable low and the
 //! IMU chip select high before anything else, the IMU held in reset, the watchdog
 //! started; the backup domain opened with the erratum's barrier and read back; the
 //! clock tree with a time-out on every ready flag and a fallback to the internal
@@ -79,7 +79,7 @@ mod app {
     use flight::app::{FlightApp, Hardware};
     use flight::gps_setup::FACTORY_BAUD;
     use flight::health::BoardInfo;
-    use flight::ports::AdisImu;
+    use flight::ports::{AdisImu, NSP_ADDRESSES};
     use heapless::spsc::{Consumer, Queue};
     use sensor_drivers::adis16405::Timing;
     use sensor_drivers::paced_tx::{PacedTx, TxConfig};
@@ -299,7 +299,7 @@ mod app {
         // Board time: TIM2 free-running at 1 MHz over its whole 32 bits. SysTick wakes
         // the fallback tick's check every millisecond; the tick itself keeps to TIM2
         // (a periodic timer interrupt is not enough: QEMU 7.2's STM32 timers do not
-        // repeat at their period, README "The flight image under QEMU").
+        // repeat at their period, firmware-stm32/README.md, "The flight image under QEMU").
         let mut timer = dp.TIM2.counter_us(&mut rcc);
         if timer.start(u32::MAX.micros()).is_err() {
             defmt::error!("TIM2 did not start");
@@ -439,13 +439,13 @@ mod app {
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                crate::config::sun_config(0x39),
+                crate::config::sun_config(NSP_ADDRESSES.sun[0]),
             ),
             sun2: Ss411::with_clock(
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                crate::config::sun_config(0x3A),
+                crate::config::sun_config(NSP_ADDRESSES.sun[1]),
             ),
             star: StarTracker::with_clock(
                 SharedUart::new(&bus),

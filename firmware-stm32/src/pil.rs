@@ -62,7 +62,7 @@ mod app {
     use defmt_rtt as _;
     use embedded_hal::delay::DelayNs;
     use flight::app::{FlightApp, Hardware};
-    use flight::ports::AdisImu;
+    use flight::ports::{AdisImu, NSP_ADDRESSES};
     use heapless::spsc::{Consumer, Queue};
     use pil_protocol::{
         self as pil, Done, FilterState, Kind, PilConfig, Tick, Tunnel, TunnelError,
@@ -514,8 +514,8 @@ mod app {
                 Timing::default(),
                 cfg.adis,
             ),
-            sun1: sun(0x39),
-            sun2: sun(0x3A),
+            sun1: sun(NSP_ADDRESSES.sun[0]),
+            sun2: sun(NSP_ADDRESSES.sun[1]),
             star: StarTracker::with_clock(
                 SharedUart::new(&nsp),
                 PilDelay {
@@ -530,6 +530,7 @@ mod app {
                         QuaternionOrder::ScalarLast
                     },
                     body_to_tracker: cfg.star_body_to_tracker,
+                    address: NSP_ADDRESSES.star_tracker,
                     ..StarTrackerConfig::default()
                 },
             ),

@@ -622,7 +622,7 @@ impl<const H: usize> FlightApp<H> {
     ) {
         if sun_due {
             // Both sensors measure at once: the tick waits for one measurement time,
-            // not two (a bound on the longest tick, see the README's timing budget).
+            // not two (a bound on the longest tick, see firmware-stm32/README.md, "Timing budget").
             let fitted = self.cfg.sun_fitted;
             let started = [
                 if fitted[0] { hw.sun1.start() } else { Ok(()) },

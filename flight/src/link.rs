@@ -3,7 +3,7 @@
 //! sent in a SLIP frame (RFC 1055: `C0` … `C0`, `C0`→`DB DC`, `DB`→`DB DD`).
 //!
 //! Payload fields are big-endian (network order, as the CCSDS header). Frames are the
-//! ECI-to-body attitude convention of SPEC §2: quaternions scalar last.
+//! ECI-to-body attitude convention of docs/conventions.md: quaternions scalar last.
 //!
 //! ## Telemetry (packet type TM, unsegmented, no secondary header, a sequence count per APID)
 //!
@@ -50,6 +50,9 @@
 use arbitrary_int::{u11, u14};
 use spacepackets::{CcsdsPacketCreator, CcsdsPacketReader, ChecksumType, PacketType, SpHeader};
 
+// SLIP (RFC 1055) frames the NSP bus too: one encoder and one set of bytes.
+use sensor_drivers::nsp::slip::{self, FEND, FESC, TFEND, TFESC};
+
 use crate::health::{BoardInfo, Counters};
 use crate::refs::service::OrbitSource;
 
@@ -86,11 +89,6 @@ pub const RESET_KEY: u8 = 0x5A;
 pub const MAX_PACKET: usize = 128;
 /// The longest SLIP frame: every byte escaped, plus two delimiters.
 pub const MAX_FRAME: usize = 2 * MAX_PACKET + 2;
-
-const FEND: u8 = 0xC0;
-const FESC: u8 = 0xDB;
-const TFEND: u8 = 0xDC;
-const TFESC: u8 = 0xDD;
 
 /// Attitude-determination mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -535,30 +533,11 @@ pub fn frame_command(cmd: &Command, seq: u16, out: &mut [u8]) -> Option<usize> {
     frame_packet(PacketType::Tc, apid, seq, &p[..len], out)
 }
 
-/// SLIP-encode `packet` into `out`.
+/// SLIP-encode `packet` into `out` (the NSP bus's encoder: the same RFC 1055 framing).
 fn slip_encode(packet: &[u8], out: &mut [u8]) -> Option<usize> {
-    let mut n = 0;
-    let mut put = |b: u8, n: &mut usize| -> Option<()> {
-        *out.get_mut(*n)? = b;
-        *n += 1;
-        Some(())
-    };
-    put(FEND, &mut n)?;
-    for &b in packet {
-        match b {
-            FEND => {
-                put(FESC, &mut n)?;
-                put(TFEND, &mut n)?;
-            }
-            FESC => {
-                put(FESC, &mut n)?;
-                put(TFESC, &mut n)?;
-            }
-            _ => put(b, &mut n)?,
-        }
-    }
-    put(FEND, &mut n)?;
-    Some(n)
+    let mut e = slip::Encoder::new(out).ok()?;
+    e.bytes(packet).ok()?;
+    e.finish().ok()
 }
 
 /// Check a telecommand space packet (CRC included) and parse its command.

@@ -69,6 +69,23 @@ impl Fault {
     }
 }
 
+/// Where the sensors answer on the NSP bus: the two SS-411 sun sensors and the star
+/// tracker share one RS-485 pair, each at its address (docs/sensors.md). The one table
+/// every build of the application (board, processor in the loop, simulator) uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NspAddresses {
+    /// Sun sensors 1 and 2.
+    pub sun: [u8; 2],
+    /// The star tracker.
+    pub star_tracker: u8,
+}
+
+/// The spacecraft's NSP addresses.
+pub const NSP_ADDRESSES: NspAddresses = NspAddresses {
+    sun: [0x39, 0x3A],
+    star_tracker: 0x0E,
+};
+
 /// One IMU sample: the gyro and the magnetometer of the burst read.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

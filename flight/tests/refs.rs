@@ -116,7 +116,7 @@ fn wmm_matches_noaa_test_values() {
 #[test]
 fn dipole_has_its_closed_form_strength() {
     // Magnetic equator B₀(R/r)³, magnetic pole twice that; the thesis's 29.4 µT dipole
-    // gives 20–50 µT at 500 km (SPEC §4).
+    // gives 20–50 µT at 500 km (docs/simulator-defaults.md).
     let d = Dipole::new(29.4e-6, 11.7, -72.7);
     let r = RE + 500e3;
     let k = 29.4e-6 * (RE / r).powi(3);

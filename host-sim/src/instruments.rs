@@ -114,7 +114,7 @@ pub struct Instruments {
 }
 
 /// The ADIS16405's internal sample rate at SMPL_PRD's power-on value 0x0001:
-/// 1/(0.61035 ms × 2), SPS (datasheet; SENSORS.md).
+/// 1/(0.61035 ms × 2), SPS (datasheet; docs/sensors.md).
 pub const ADIS_INTERNAL_SPS: f64 = 819.2;
 /// Most taps per Bartlett stage (B = 7).
 const ADIS_MAX_TAPS: usize = 128;
@@ -798,6 +798,8 @@ fn device_set(sc: &Scenario, seed: u64, maps: [SpatialError; 2], l: DeviceLinks<
             l.protocol.clone(),
             rng_for(seed, Stream::ImuDevice),
         ),
+        // The devices' own addresses (docs/sensors.md): the truth side does not read
+        // the flight side's table, so a wrong address there fails on the bus.
         suns: [sun_dev(0, 0x39, m1), sun_dev(1, 0x3A, m2)],
         star: StarDevice::new(0x0E, sc.star_tracker.scalar_first, l.solution.clone()),
         bus_noise: (!bus_faults.is_empty()).then(|| crate::wire::nsp::BusNoise {

@@ -1,4 +1,4 @@
-//! The closed loop on the thesis scenarios (SPEC §4, thesis Table 15), one orbit each.
+//! The closed loop on the thesis scenarios (docs/simulator-defaults.md, thesis Table 15), one orbit each.
 //!
 //! A single orbit's per-axis RMS scatters by about 2 % (1σ) from seed to seed, while the
 //! thesis's star-tracker figures sit within 2–5 % of the Riccati floor (0.0204°), so the

@@ -1,6 +1,6 @@
 //! Processor in the loop: the release firmware's `pil` build flies a short thesis-4
 //! under QEMU and must agree with the host build of the same application on the same
-//! scenario and seed (see the README, "Processor in the loop"). Skipped, with the
+//! scenario and seed (see the host-sim/README.md, "Processor in the loop"). Skipped, with the
 //! reason printed, when `qemu-system-arm` is not installed.
 
 use std::path::Path;

@@ -380,7 +380,7 @@ fn gyro_sample_jitter_adds_rate_times_interval_noise() {
 /// the run-averaged NEES inside its 95 % χ² band at ≥ 90 % of the 1 Hz times. The
 /// sun sensors' spatial error is correlated over minutes; carried as consider states
 /// (`sun_sensors.filter_correlated_deg`) the filter's covariance covers it. Told the
-/// same error as 2° white instead, 0.855 of times were inside (README, thesis-3).
+/// same error as 2° white instead, 0.855 of times were inside (host-sim/README.md, thesis-3).
 #[test]
 fn thesis_3_monte_carlo_is_consistent_over_time() {
     let sc = Scenario::built_in("thesis-3").expect("built-in");

@@ -2,7 +2,7 @@
 //! long binary header, the CRC-32 and the `BESTXYZB` log (ECEF position, velocity and
 //! GPS time), decoded from a byte stream by a bounded, resynchronising [`Decoder`].
 //!
-//! Layout (SENSORS.md, "NovAtel OEMV-1G GPS"; tagged **[S]**: several independent
+//! Layout (docs/sensors.md, "NovAtel OEMV-1G GPS"; tagged **[S]**: several independent
 //! decoders agree, not checked against NovAtel's manual here), little-endian:
 //!
 //! | offset | type | field |

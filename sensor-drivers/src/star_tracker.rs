@@ -109,7 +109,7 @@ pub struct StarResult {
     pub attitude: Option<Attitude>,
 }
 
-/// `p ⊗ q` with `A(p ⊗ q) = A(p) A(q)`, scalar last (SPEC §2).
+/// `p ⊗ q` with `A(p ⊗ q) = A(p) A(q)`, scalar last (docs/conventions.md).
 fn qmul(p: [f64; 4], q: [f64; 4]) -> [f64; 4] {
     let [p1, p2, p3, p4] = p;
     let [q1, q2, q3, q4] = q;

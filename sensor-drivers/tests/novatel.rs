@@ -1,5 +1,5 @@
 //! The NovAtel decoder against frames laid out here byte by byte from the published
-//! OEM4/OEMV layout (SENSORS.md) — never from the crate's own code — with the CRC from an
+//! OEM4/OEMV layout (docs/sensors.md) — never from the crate's own code — with the CRC from an
 //! independent bit-by-bit implementation of NovAtel's `CalculateBlockCRC32`.
 
 use proptest::prelude::*;

@@ -1,4 +1,4 @@
-//! The default filter configuration carries the SPEC §4 / thesis figures, checked
+//! The default filter configuration carries the thesis figures of docs/simulator-defaults.md, checked
 //! against conversions written out again here.
 
 use ekf_core::FilterConfig;
@@ -16,7 +16,7 @@ fn thesis_default_figures() {
     assert!(close(c.gyro.arw_rad_sqrt_s, 0.028 * PI / 180.0, 1e-6));
     // RRW K = 0.00018 °/√s³ taken as σu itself (not K/√3).
     assert!(close(c.gyro.rrw_rad_s_sqrt_s, 0.00018 * PI / 180.0, 1e-6));
-    // 70″ 3σ → 1.131e-4 rad (SPEC §4).
+    // 70″ 3σ → 1.131e-4 rad (docs/simulator-defaults.md).
     for s in c.star.sigma_rad {
         assert!(close(s, 1.131e-4, 1e-3));
     }

@@ -384,7 +384,7 @@ pub fn bench(check: bool) -> Result<(), String> {
     }
     fs::write(&path, md).map_err(|e| format!("{}: {e}", path.display()))?;
     println!("wrote {}", path.display());
-    Ok(())
+    crate::readme::readme(false)
 }
 
 fn render(m: &BTreeMap<String, u64>) -> String {

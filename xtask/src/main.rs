@@ -2,6 +2,8 @@
 //!
 //! - `layers`: no import circle between the source files of any crate, and
 //!   `host-sim`'s modules importing only the layers below them ([`layers`]).
+//! - `readme [--check]`: the README's figures table from BENCHMARKS.md's counts
+//!   ([`readme`]); `--check` fails when the README quotes anything else.
 //! - `size`: flash and static RAM of `ekf-core` (and `sensor-drivers`) compiled for
 //!   `thumbv7em-none-eabihf`, `thumbv6m-none-eabi` and `msp430-none-elf` (nightly,
 //!   `-Z build-std=core`), measured with `llvm-size` on the library's object code
@@ -26,6 +28,7 @@ mod benchmarks_md;
 mod fuzz;
 mod layers;
 mod qemu_flight;
+mod readme;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -34,6 +37,7 @@ fn main() -> ExitCode {
     let task = std::env::args().nth(1);
     let result = match task.as_deref() {
         Some("layers") => layers::layers(),
+        Some("readme") => readme::readme(std::env::args().any(|a| a == "--check")),
         Some("size") => size(),
         Some("qemu") => qemu(),
         Some("qemu-flight") => qemu_flight::qemu_flight(std::env::args().any(|a| a == "--write")),
@@ -49,7 +53,7 @@ fn main() -> ExitCode {
         }
         _ => {
             eprintln!(
-                "usage: cargo xtask <layers|size|qemu|qemu-flight [--write]|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  layers         no import circle in any crate; host-sim imports only lower layers (the order of src/lib.rs)\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack (--write: its figures into BENCHMARKS.md)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
+                "usage: cargo xtask <layers|readme [--check]|size|qemu|qemu-flight [--write]|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  layers         no import circle in any crate; host-sim imports only lower layers (the order of src/lib.rs)\n  readme         the README's figures from BENCHMARKS.md (--check: fail if they differ)\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack (--write: its figures into BENCHMARKS.md)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
             );
             return ExitCode::from(2);
         }

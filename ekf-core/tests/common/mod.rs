@@ -91,7 +91,7 @@ pub fn v32(v: &V3) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
 
-/// `R_y(a)` of SPEC §4, a in degrees.
+/// `R_y(a)` of docs/conventions.md, a in degrees.
 pub fn rot_y(a_deg: f64) -> M3 {
     let a = a_deg.to_radians();
     M3::new(a.cos(), 0.0, -a.sin(), 0.0, 1.0, 0.0, a.sin(), 0.0, a.cos())

@@ -51,7 +51,7 @@ pub fn thesis_like(seed: u64) -> TruthConfig {
     }
 }
 
-/// Orbit period of the SPEC §4 orbit, s.
+/// Orbit period of the default orbit (docs/simulator-defaults.md), s.
 pub const ORBIT_S: f64 = 5677.0;
 
 /// `(0, −2π/P, 0)` plus a slow ±0.05 °/s wobble on x and z.
@@ -75,7 +75,7 @@ pub fn mag_eci(t: f64) -> V3 {
     V3::new(0.35 * a.cos(), 0.35 * a.sin(), 1.0).normalize()
 }
 
-/// Sun-sensor mountings, body to sensor (SPEC §4).
+/// Sun-sensor mountings, body to sensor (docs/simulator-defaults.md).
 pub fn sun_mounts() -> [M3; 2] {
     [rot_y(20.0), rot_y(160.0)]
 }

@@ -120,7 +120,7 @@ pub struct Comparison {
     pub max_share: f64,
 }
 
-/// How far the PIL RMS error may exceed the host's, relative (see the README,
+/// How far the PIL RMS error may exceed the host's, relative (see host-sim/README.md,
 /// "Processor in the loop").
 pub const RMS_MARGIN: f64 = 1e-3;
 

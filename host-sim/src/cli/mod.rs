@@ -39,7 +39,7 @@ pub(crate) struct ScenarioArgs {
     /// thesis-3 (sun sensors + magnetometer), thesis-4 (all).
     #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
     scenario: String,
-    /// Scenario TOML file (any key of `template`; see README).
+    /// Scenario TOML file (any key of `template`; see host-sim/README.md).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Change one key of the scenario, as TOML: `--set gyro.arw_deg_sqrt_s=0.03`,

@@ -10,11 +10,11 @@ use super::*;
 pub struct Args {
     #[command(flatten)]
     pub scn: ScenarioArgs,
-    /// The measurements file: `t,sensor,m1,m2,m3,m4,r1,r2,r3` (README, "Your own
+    /// The measurements file: `t,sensor,m1,m2,m3,m4,r1,r2,r3` (host-sim/README.md, "Your own
     /// data").
     #[arg(long, required_unless_present = "raw", conflicts_with = "raw")]
     pub measurements: Option<PathBuf>,
-    /// A raw byte log instead (`run --raw-log`, README "Your own data"): the flight
+    /// A raw byte log instead (`run --raw-log`, host-sim/README.md, "Your own data"): the flight
     /// application and drivers run on it.
     #[arg(long)]
     pub raw: Option<PathBuf>,

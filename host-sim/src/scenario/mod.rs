@@ -1,6 +1,6 @@
 //! Scenarios: every parameter of a run, in datasheet units, loadable from TOML.
 //!
-//! The built-in `thesis-1` … `thesis-4` reproduce the thesis's Table 15 runs (SPEC §4).
+//! The built-in `thesis-1` … `thesis-4` reproduce the thesis's Table 15 runs (docs/simulator-defaults.md).
 //! A TOML file may set any subset of the fields below; the rest keep these defaults.
 
 pub mod faults;
@@ -105,7 +105,7 @@ impl Default for FieldConfig {
     }
 }
 
-/// ADIS16405 gyro (SPEC §4).
+/// ADIS16405 gyro (docs/simulator-defaults.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GyroConfig {
@@ -161,7 +161,7 @@ impl Default for GyroConfig {
     }
 }
 
-/// ADIS16405 magnetometer (SPEC §4).
+/// ADIS16405 magnetometer (docs/simulator-defaults.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MagConfig {
@@ -213,7 +213,7 @@ impl MagConfig {
     }
 }
 
-/// Two SS-411 sun sensors (SPEC §4).
+/// Two SS-411 sun sensors (docs/simulator-defaults.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SunConfig {
@@ -256,7 +256,7 @@ pub struct SunConfig {
     pub albedo: f64,
     /// With albedo on: the light a sensor needs to give a reading, as a fraction of
     /// the full Sun at normal incidence (the SS-411's own threshold is not published;
-    /// SENSORS.md). In eclipse the sunlit Earth alone can exceed it.
+    /// docs/sensors.md). In eclipse the sunlit Earth alone can exceed it.
     pub detect_fraction: f64,
 }
 
@@ -279,7 +279,7 @@ impl Default for SunConfig {
     }
 }
 
-/// Star tracker (SPEC §4).
+/// Star tracker (docs/simulator-defaults.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StarConfig {
@@ -556,7 +556,7 @@ impl Scenario {
 
     /// `realistic`: every sensor with the simulator's own defaults (0.2 s tracker
     /// latency, 490″ roll, boresight 30° off body z), plus what the thesis scenarios
-    /// leave out, each at a figure a 6U team could expect (README, "Realism"):
+    /// leave out, each at a figure a 6U team could expect (host-sim/README.md, "Realism"):
     /// IGRF-14 truth (degree 13) and WMM2025 on board, with an external field
     /// of 60 nT per axis (τ 30 min); mounting
     /// Earth albedo 0.3 on the sun sensors; mounting

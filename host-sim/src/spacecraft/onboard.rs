@@ -8,7 +8,7 @@ use ekf_core::{
     units,
 };
 use flight::app::{AppConfig, FlightApp, Hardware};
-use flight::ports::{AdisImu, AdisSetup};
+use flight::ports::{AdisImu, AdisSetup, NSP_ADDRESSES};
 use flight::refs::field::{Dipole as FlightDipole, FieldModel as FlightField};
 use flight::refs::service::ServiceConfig;
 use sensor_drivers::adis16405::{Calibration, GyroRange, TimeBase, Timing};
@@ -200,7 +200,7 @@ pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
         // reads share every internal sample and the rate integrated over ticks keeps
         // the sensor's own angle random walk (×1.006); with B = 4 the 38 ms window
         // leaves a quarter of the samples unread and the walk is ×1.31 (worked out
-        // in the README, measured with `gyro.internal_sampling`).
+        // in host-sim/README.md, measured with `gyro.internal_sampling`).
         filter_taps_log2: 5,
         range: gyro_range(sc.gyro.range_deg_s),
         gyro_cal: Calibration::default(),
@@ -237,7 +237,7 @@ where
     SPI: embedded_hal::spi::SpiDevice,
     U: embedded_io::Read + embedded_io::Write + embedded_io::ReadReady,
 {
-    let [s1, s2] = [0x39u8, 0x3A].map(|address| {
+    let [s1, s2] = NSP_ADDRESSES.sun.map(|address| {
         let cfg = Ss411Config {
             address,
             fov_half_angle_deg: sc.sun_sensors.fov_deg as f32,
@@ -256,6 +256,7 @@ where
                 QuaternionOrder::ScalarLast
             },
             body_to_tracker: [q_mount[0], q_mount[1], q_mount[2], q_mount[3]],
+            address: NSP_ADDRESSES.star_tracker,
             ..StarTrackerConfig::default()
         },
     );

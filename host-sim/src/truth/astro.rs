@@ -13,7 +13,7 @@ pub const DAY_S: f64 = 86_400.0;
 pub const JD_J2000: f64 = 2_451_545.0;
 /// Astronomical unit, m.
 pub const AU_M: f64 = 1.495_978_707e11;
-/// Earth's rotation rate, rad/s (SPEC §4).
+/// Earth's rotation rate, rad/s (docs/simulator-defaults.md).
 pub const EARTH_RATE: f64 = 7.292_115_855_3e-5;
 
 /// A UTC instant as a Julian date split for precision.

@@ -57,11 +57,11 @@ pub struct Torques {
     pub aerodynamic: bool,
     /// Solar radiation pressure torque.
     pub solar_pressure: bool,
-    /// Drag coefficient (SPEC §4: 2.5).
+    /// Drag coefficient (docs/simulator-defaults.md: 2.5).
     pub cd: f64,
-    /// Solar pressure at 1 AU, N/m² (SPEC §4: 4.51e-6).
+    /// Solar pressure at 1 AU, N/m² (docs/simulator-defaults.md: 4.51e-6).
     pub solar_pressure_n_m2: f64,
-    /// Reflectivity coefficient (SPEC §4: 0.6).
+    /// Reflectivity coefficient (docs/simulator-defaults.md: 0.6).
     pub cr: f64,
     /// Centre of pressure relative to the centre of mass, body frame, m.
     pub cp_offset_m: [f64; 3],

@@ -40,7 +40,7 @@ impl FieldModel {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Dipole {
     /// Equatorial surface field, T. 29.4 µT ≈ |g₁⁰| of WMM2025 gives 23–46 µT at
-    /// 500 km (the thesis's ~500 µT is ten times too strong; SPEC §5 item 3).
+    /// 500 km (the thesis's ~500 µT is ten times too strong; docs/thesis-defects.md, item 3).
     pub b0_t: f64,
     /// Unit dipole moment in ECEF.
     pub m_ecef: V3,
@@ -58,7 +58,7 @@ impl Dipole {
         }
     }
 
-    /// The SPEC §4 dipole: 11.7° tilt, pole at 72.7° W (IGRF-13 epoch-2020 pole).
+    /// The default dipole (docs/simulator-defaults.md): 11.7° tilt, pole at 72.7° W (IGRF-13 epoch-2020 pole).
     pub fn earth() -> Dipole {
         Dipole::new(29.4e-6, 11.7, -72.7)
     }

@@ -1,4 +1,4 @@
-//! f64 vectors and quaternions for the truth models (SPEC §2 conventions: scalar last,
+//! f64 vectors and quaternions for the truth models (the conventions of docs/conventions.md: scalar last,
 //! `q` maps ECI to body, `A(p ⊗ q) = A(p) A(q)`).
 
 pub use nalgebra::{Matrix3 as M3g, Vector3 as V3g};
@@ -89,7 +89,7 @@ pub fn r1(a: f64) -> M3 {
     M3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
 }
 
-/// Frame rotation about y by `a` rad (SPEC §4's `R_y`).
+/// Frame rotation about y by `a` rad (the `R_y` of docs/conventions.md).
 pub fn r2(a: f64) -> M3 {
     let (s, c) = a.sin_cos();
     M3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)

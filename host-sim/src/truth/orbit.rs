@@ -2,11 +2,11 @@
 
 use crate::truth::math::{V3, r1, r3};
 
-/// Earth's gravitational parameter, m³/s² (SPEC §4).
+/// Earth's gravitational parameter, m³/s² (docs/simulator-defaults.md).
 pub const MU: f64 = 398.600_441_8e12;
-/// Earth's equatorial radius, m (SPEC §4).
+/// Earth's equatorial radius, m (docs/simulator-defaults.md).
 pub const RE: f64 = 6_378_137.0;
-/// J2 (SPEC §4).
+/// J2 (docs/simulator-defaults.md).
 pub const J2: f64 = 1.082_626_683_55e-3;
 
 /// Position and velocity in ECI, m and m/s.
@@ -119,7 +119,7 @@ mod tests {
     #[test]
     fn sso_inclination_and_period_match_spec() {
         let el = default_elements();
-        // SPEC §4: i ≈ 97.40°, period ≈ 5677.0 s.
+        // docs/simulator-defaults.md: i ≈ 97.40°, period ≈ 5677.0 s.
         assert!(
             (el.i.to_degrees() - 97.40).abs() < 0.01,
             "i = {}",

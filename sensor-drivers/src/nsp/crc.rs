@@ -39,7 +39,7 @@ mod tests {
 
     #[test]
     fn nsp_ping_example() {
-        // SENSORS.md: body [0x39, 0x11, 0x80] → CRC 0x2BC2, sent C2 2B.
+        // docs/sensors.md: body [0x39, 0x11, 0x80] → CRC 0x2BC2, sent C2 2B.
         assert_eq!(crc16(&[0x39, 0x11, 0x80]), 0x2BC2);
         assert_eq!(crc16(&[0x39, 0x11, 0x80, 0xC2, 0x2B]), 0);
     }
