@@ -10,7 +10,7 @@ use heapless::Deque;
 use crate::config::{FilterConfig, MAX_CORRELATED};
 use crate::error::{ConfigError, FilterError};
 use crate::init::{WeightedPair, quest, triad};
-use crate::math::{Mat3, Vec3, mat3_from_rows, normalize3, sqrt};
+use crate::math::{Mat3, Vec3, mat3_from_rows, normalize3, spd_inverse3, sqrt};
 use crate::propagate;
 use crate::quat::Quat;
 use crate::types::{
@@ -1441,36 +1441,6 @@ fn sym_from_fn(f: impl Fn(usize, usize) -> f32) -> Mat3 {
         }
     }
     m
-}
-
-/// Inverse of a symmetric 3×3 matrix by its adjugate, `None` unless it is positive
-/// definite (all leading minors positive) and the inverse is finite.
-fn spd_inverse3(s: &Mat3) -> Option<Mat3> {
-    let (a, b, c) = (s[(0, 0)], s[(0, 1)], s[(0, 2)]);
-    let (d, e, f) = (s[(1, 1)], s[(1, 2)], s[(2, 2)]);
-    let c00 = d * f - e * e;
-    let c01 = c * e - b * f;
-    let c02 = b * e - c * d;
-    let det = a * c00 + b * c01 + c * c02;
-    if !(a > 0.0 && a * d - b * b > 0.0 && det > 0.0 && det.is_finite()) {
-        return None;
-    }
-    let k = 1.0 / det;
-    let c11 = a * f - c * c;
-    let c12 = b * c - a * e;
-    let c22 = a * d - b * b;
-    let inv = Mat3::new(
-        c00 * k,
-        c01 * k,
-        c02 * k,
-        c01 * k,
-        c11 * k,
-        c12 * k,
-        c02 * k,
-        c12 * k,
-        c22 * k,
-    );
-    inv.iter().all(|x| x.is_finite()).then_some(inv)
 }
 
 fn split(dx: &[f32; 6]) -> (Vec3, Vec3) {

@@ -47,17 +47,36 @@ pub fn mat3_from_rows(r: &[[f32; 3]; 3]) -> Mat3 {
     )
 }
 
-/// Inverse of a symmetric positive-definite 3×3 matrix, `None` if it is not (or is
-/// too ill-conditioned to invert in f32).
+/// Inverse of a symmetric 3×3 matrix by its adjugate, `None` unless it is positive
+/// definite (all leading minors positive) and the inverse is finite: the one the
+/// filter's updates use (no square roots, 3×3 only).
 #[must_use]
 pub fn spd_inverse3(s: &Mat3) -> Option<Mat3> {
-    let chol = nalgebra::Cholesky::new(*s)?;
-    let inv = chol.inverse();
-    if inv.iter().all(|c| c.is_finite()) {
-        Some(inv)
-    } else {
-        None
+    let (a, b, c) = (s[(0, 0)], s[(0, 1)], s[(0, 2)]);
+    let (d, e, f) = (s[(1, 1)], s[(1, 2)], s[(2, 2)]);
+    let c00 = d * f - e * e;
+    let c01 = c * e - b * f;
+    let c02 = b * e - c * d;
+    let det = a * c00 + b * c01 + c * c02;
+    if !(a > 0.0 && a * d - b * b > 0.0 && det > 0.0 && det.is_finite()) {
+        return None;
     }
+    let k = 1.0 / det;
+    let c11 = a * f - c * c;
+    let c12 = b * c - a * e;
+    let c22 = a * d - b * b;
+    let inv = Mat3::new(
+        c00 * k,
+        c01 * k,
+        c02 * k,
+        c01 * k,
+        c11 * k,
+        c12 * k,
+        c02 * k,
+        c12 * k,
+        c22 * k,
+    );
+    inv.iter().all(|x| x.is_finite()).then_some(inv)
 }
 
 /// Square root of a non-negative f32, the one every part of the filter uses.

@@ -3,8 +3,9 @@
 mod common;
 
 use common::{M3, Q64, V3, att_error, q32, q64, qexp, qmul, skew, v32};
+use ekf_core::baseline::body_frame as propagate;
 use ekf_core::math::Vec3;
-use ekf_core::{FilterConfig, Mekf, propagate};
+use ekf_core::{FilterConfig, Mekf};
 use nalgebra::Matrix6;
 
 /// Matrix exponential by scaling and squaring with a 20-term Taylor series, f64.

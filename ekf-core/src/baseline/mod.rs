@@ -6,12 +6,13 @@
 //!
 //! Built only with the `baseline` feature; the flight filter is [`crate::Mekf`].
 
+pub mod body_frame;
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::config::FilterConfig;
 use crate::error::FilterError;
 use crate::math::{Mat3, Mat6, Vec3, Vec6, cross_matrix, mat3_from_rows, normalize3};
-use crate::propagate;
 use crate::quat::Quat;
 use crate::types::Measurement;
 
@@ -69,12 +70,12 @@ impl DenseMekf {
         }
         let dt = (t_us - self.t_us) as f32 * 1e-6;
         let omega = Vec3::from(gyro) - self.bias;
-        let (phi11, phi12) = propagate::transition(&omega, dt);
+        let (phi11, phi12) = body_frame::transition(&omega, dt);
         let mut phi = Mat6::identity();
         phi.fixed_view_mut::<3, 3>(0, 0).copy_from(&phi11);
         phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&phi12);
         let g = self.cfg.gyro;
-        let (q11, q12, q22) = propagate::process_noise(g.arw_rad_sqrt_s, g.rrw_rad_s_sqrt_s, dt);
+        let (q11, q12, q22) = body_frame::process_noise(g.arw_rad_sqrt_s, g.rrw_rad_s_sqrt_s, dt);
         let mut qd = Mat6::zeros();
         for i in 0..3 {
             qd[(i, i)] = q11;
