@@ -112,8 +112,10 @@ pub fn boot(rtc: pac::RTC) -> (u32, u32, u32) {
     (boots, line, file)
 }
 
-#[panic_handler]
-fn panic(info: &core::panic::PanicInfo) -> ! {
+/// The flight binary's panic: its place kept in the backup registers for the next
+/// boot's status packet, then a fault (the watchdog resets the chip). The binary's
+/// `#[panic_handler]` calls this.
+pub fn panic(info: &core::panic::PanicInfo) -> ! {
     cortex_m::interrupt::disable();
     let (line, file) = info
         .location()

@@ -51,9 +51,6 @@ fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
 }
 
 #[cfg(target_os = "none")]
-mod rx;
-
-#[cfg(target_os = "none")]
 #[rtic::app(device = stm32f4xx_hal::pac, peripherals = true)]
 mod app {
     use core::cell::{Cell, RefCell};
@@ -190,12 +187,12 @@ mod app {
 
     #[task(binds = USART1, priority = 3, local = [tc_rx, tc_feed])]
     fn tc_rx(ctx: tc_rx::Context) {
-        crate::rx::take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
+        firmware_stm32::rx::take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
     }
 
     #[task(binds = USART2, priority = 3, local = [nsp_rx, nsp_feed])]
     fn nsp_rx(ctx: nsp_rx::Context) {
-        crate::rx::take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
+        firmware_stm32::rx::take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
     }
 
     /// SysTick only wakes the core from a wait ([`Stopwatch::sleep_until`]).
@@ -204,7 +201,7 @@ mod app {
 
     #[task(binds = USART3, priority = 3, local = [sim_rx, sim_feed])]
     fn sim_rx(ctx: sim_rx::Context) {
-        crate::rx::take_bytes(ctx.local.sim_rx, ctx.local.sim_feed);
+        firmware_stm32::rx::take_bytes(ctx.local.sim_rx, ctx.local.sim_feed);
     }
 
     /// TIM5 as a stopwatch, the time spent waiting for the host (timer ticks), and
@@ -567,7 +564,7 @@ mod app {
                     };
                     app.gps_rx(now, &gps[..gps_n]);
                     loop {
-                        let k = crate::rx::dequeue_into(ctx.local.tc, &mut chunk);
+                        let k = firmware_stm32::rx::dequeue_into(ctx.local.tc, &mut chunk);
                         if k == 0 {
                             break;
                         }

@@ -1,12 +1,12 @@
 //! The STM32F405 flight firmware: the `flight` application on the board's peripherals
-//! (pins, buses and rates in [`board`]), under RTIC 2.
+//! (pins, buses and rates in `firmware_stm32::board`), under RTIC 2.
 //!
 //! | priority | task | does |
 //! |---|---|---|
 //! | — | NMI | the clock security system saw the crystal stop: PLL again from the internal oscillator (`clocks`) |
 //! | 3 | `USART1/2/3` receive interrupts | move each received byte into its ring (`sensor_drivers::uart`), count overruns |
 //! | 2 | `EXTI0`, the ADIS16405 data-ready line | stamp the sample with TIM2 board time and hand it to the tick |
-//! | 2 | `SysTick`, 1 kHz | when no data-ready edge has come for [`board::FALLBACK_AFTER_US`], raise a tick every 50 ms of TIM2 board time, without the IMU |
+//! | 2 | `SysTick`, 1 kHz | when no data-ready edge has come for `board::FALLBACK_AFTER_US`, raise a tick every 50 ms of TIM2 board time, without the IMU |
 //! | 0 | `idle`: the tick | GPS bring-up, GPS and command bytes into the application, `FlightApp::tick` (IMU burst, propagation, NSP polls, fusion, telemetry), watchdog |
 //!
 //! The boot, in order (firmware-stm32/README.md, "Bench bring-up"): the RS-485 driver enable low and the
@@ -35,9 +35,6 @@
 #![cfg_attr(target_os = "none", no_std, no_main)]
 #![deny(unsafe_code)]
 
-#[cfg(target_os = "none")]
-mod board;
-
 #[cfg(not(target_os = "none"))]
 fn main() {
     eprintln!(
@@ -48,15 +45,10 @@ fn main() {
 }
 
 #[cfg(target_os = "none")]
-mod clocks;
-#[cfg(target_os = "none")]
-mod config;
-#[cfg(target_os = "none")]
-mod gps_port;
-#[cfg(target_os = "none")]
-mod persist;
-#[cfg(target_os = "none")]
-mod rx;
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    firmware_stm32::persist::panic(info)
+}
 
 /// The clock security system's NMI: the crystal stopped (`clocks::on_clock_failure`).
 /// cortex-m-rt requires an NMI handler to be declared `unsafe fn`; its body does
@@ -65,7 +57,7 @@ mod rx;
 #[allow(unsafe_code)]
 #[cortex_m_rt::exception]
 unsafe fn NonMaskableInt() {
-    clocks::on_clock_failure();
+    firmware_stm32::clocks::on_clock_failure();
 }
 
 #[cfg(target_os = "none")]
@@ -96,8 +88,8 @@ mod app {
     use stm32f4xx_hal::timer::CounterUs;
     use stm32f4xx_hal::watchdog::IndependentWatchdog;
 
-    use crate::board::{self, BoardTime, CycleClock, CycleDelay};
-    use crate::gps_port::{BoardGps, uart_config};
+    use firmware_stm32::board::{self, BoardTime, CycleClock, CycleDelay};
+    use firmware_stm32::gps_port::{BoardGps, uart_config};
 
     type ImuSpi = ExclusiveDevice<Spi<pac::SPI2>, PB12<Output>, CycleDelay>;
     type Paced<U> = PacedTx<Tx<U>, CycleDelay, CycleClock>;
@@ -108,7 +100,7 @@ mod app {
     pub enum TickSource {
         /// The IMU's data-ready edge: a sample to read.
         DataReady,
-        /// The board's timer: no edge came for [`board::FALLBACK_AFTER_US`].
+        /// The board's timer: no edge came for `board::FALLBACK_AFTER_US`.
         Timer,
     }
 
@@ -263,9 +255,9 @@ mod app {
         let mut watchdog = IndependentWatchdog::new(dp.IWDG);
         watchdog.start(board::WATCHDOG_MS.millis());
 
-        let backup_ok = crate::persist::open_backup_domain(&rcc, &dp.PWR);
-        let (boots, panic_line, panic_file) = crate::persist::boot(dp.RTC);
-        let (mut rcc, clock) = crate::clocks::start(rcc);
+        let backup_ok = firmware_stm32::persist::open_backup_domain(&rcc, &dp.PWR);
+        let (boots, panic_line, panic_file) = firmware_stm32::persist::boot(dp.RTC);
+        let (mut rcc, clock) = firmware_stm32::clocks::start(rcc);
         core.DCB.enable_trace();
         core.DWT.enable_cycle_counter();
         // Keep the debug port (RTT, probe-rs) alive while `idle` sleeps in `wfi`.
@@ -360,7 +352,7 @@ mod app {
 
     #[task(binds = USART2, priority = 3, local = [nsp_rx, nsp_feed])]
     fn nsp_rx(ctx: nsp_rx::Context) {
-        crate::rx::take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
+        firmware_stm32::rx::take_bytes(ctx.local.nsp_rx, ctx.local.nsp_feed);
     }
 
     #[task(binds = USART3, priority = 3, local = [gps_feed], shared = [gps_rx])]
@@ -368,14 +360,14 @@ mod app {
         let feed = ctx.local.gps_feed;
         ctx.shared.gps_rx.lock(|rx| {
             if let Some(rx) = rx.as_mut() {
-                crate::rx::take_bytes(rx, feed);
+                firmware_stm32::rx::take_bytes(rx, feed);
             }
         });
     }
 
     #[task(binds = USART1, priority = 3, local = [tc_rx, tc_feed])]
     fn tc_rx(ctx: tc_rx::Context) {
-        crate::rx::take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
+        firmware_stm32::rx::take_bytes(ctx.local.tc_rx, ctx.local.tc_feed);
     }
 
     #[task(binds = EXTI0, priority = 2, local = [drdy], shared = [tick, missed, timer, last_edge])]
@@ -392,7 +384,7 @@ mod app {
         }
     }
 
-    /// The fallback tick: with no data-ready edge for [`board::FALLBACK_AFTER_US`]
+    /// The fallback tick: with no data-ready edge for `board::FALLBACK_AFTER_US`
     /// (IMU absent or in reset, DIO1 broken), a tick every 50 ms of board time, so
     /// housekeeping, telemetry, the GPS bring-up and the watchdog go on.
     #[task(binds = SysTick, priority = 2, shared = [tick, timer, last_edge, fallback_due])]
@@ -433,28 +425,28 @@ mod app {
                 ctx.local.imu_spi,
                 CycleDelay,
                 Timing::default(),
-                crate::config::adis_setup(),
+                firmware_stm32::config::adis_setup(),
             ),
             sun1: Ss411::with_clock(
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                crate::config::sun_config(NSP_ADDRESSES.sun[0]),
+                firmware_stm32::config::sun_config(NSP_ADDRESSES.sun[0]),
             ),
             sun2: Ss411::with_clock(
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                crate::config::sun_config(NSP_ADDRESSES.sun[1]),
+                firmware_stm32::config::sun_config(NSP_ADDRESSES.sun[1]),
             ),
             star: StarTracker::with_clock(
                 SharedUart::new(&bus),
                 CycleDelay,
                 CycleClock::default(),
-                crate::config::star_config(),
+                firmware_stm32::config::star_config(),
             ),
         };
-        let mut app: FlightApp<32> = match FlightApp::new(crate::config::app_config()) {
+        let mut app: FlightApp<32> = match FlightApp::new(firmware_stm32::config::app_config()) {
             Ok(a) => a,
             Err(e) => panic!(
                 "flight configuration refused: {:?}",
@@ -487,14 +479,14 @@ mod app {
             let start = cortex_m::peripheral::DWT::cycle_count();
             app.gps_link(now, &mut gps);
             loop {
-                let n = crate::rx::dequeue_into(ctx.local.gps, &mut chunk);
+                let n = firmware_stm32::rx::dequeue_into(ctx.local.gps, &mut chunk);
                 if n == 0 {
                     break;
                 }
                 app.gps_rx(now, &chunk[..n]);
             }
             loop {
-                let n = crate::rx::dequeue_into(ctx.local.tc, &mut chunk);
+                let n = firmware_stm32::rx::dequeue_into(ctx.local.tc, &mut chunk);
                 if n == 0 {
                     break;
                 }
@@ -511,7 +503,7 @@ mod app {
             let end = ctx.shared.timer.lock(|t| t.now().ticks());
             worst_us = worst_us.max(end.wrapping_sub(count));
             info.worst_tick_us = worst_us;
-            info.clock_source = crate::clocks::source_code();
+            info.clock_source = firmware_stm32::clocks::source_code();
             info.flags = (info.flags & 1) | (u8::from(source == TickSource::Timer) << 1);
             app.set_board_info(info);
             // Alive: ticks arrive and complete.

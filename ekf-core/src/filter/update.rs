@@ -1,0 +1,196 @@
+//! A measurement set: each measurement validated, gated and fused on its own, one
+//! reset at the end, the report.
+
+use super::*;
+
+impl<const H: usize> Mekf<H> {
+    /// Fuse a set of measurements (Murrell's sequential method, thesis §V.C): each
+    /// measurement on its own — validated, gated and fused or refused independently of
+    /// the others — with the error-state correction `δx` accumulated over the set and
+    /// one reset at its end (`q ← q ⊗ δq(δα)`, `β ← β + δβ`).
+    ///
+    /// Per measurement, as PX4's EKF2 lays a fusion out: innovation
+    /// `innov = ν₀ − H δx`, innovation covariance `S = H P Hᵀ + R`, NIS `innovᵀ S⁻¹ innov`
+    /// and test ratio `NIS / gate` (χ²(3) for the star tracker, χ²(2) for a vector
+    /// sensor, at [`FilterConfig::gate_probability`]), gain `K = P Hᵀ S⁻¹`,
+    /// covariance update (module docs), status record. The residuals `ν₀`:
+    ///
+    /// - star tracker: `2·vec(δq)/δq4`, `δq = q̂⁻¹ ⊗ q_C⁻¹ ⊗ q_meas` (the Gibbs form, which
+    ///   the reset undoes exactly at any angle, so a 30° error goes in one update),
+    ///   `H = [I 0]`, `R = (C A(q̂))ᵀ diag(σ²) (C A(q̂))` — the tracker's per-axis noise
+    ///   in ECI axes;
+    /// - vector sensor `i`: `b_I = A(q̂)ᵀ Mᵢᵀ b` and `ν = 2 (b_I − r c)/(1 + c)`,
+    ///   `c = r·b_I` (the tangent-plane residual of length `2 tan(angle/2)`), projected
+    ///   on `t₁ = r × e_k` and `t₂ = r × t₁` (`e_k` the axis least aligned with `r`; both
+    ///   of length `L = √(1 − r_k²)`), `H_α` rows `tⱼ × r`,
+    ///   `R = (σ² + ¼ tr P_αα (tr P_αα − rᵀ P_αα r)) L² I`: the second term is the
+    ///   variance scale of the second-order error `½ δα × (δα × r)`, whose tangent
+    ///   part has length `½ |δα| |δα × r|`, so a poorly known attitude does not
+    ///   collapse P around a wrong answer. Uncertainty about `r` itself moves no
+    ///   reading and adds nothing (docs/filter.md, "The vector sensors' second-order
+    ///   term", has the measurement that chose this form).
+    ///
+    /// Late measurements (older than a quarter step, up to
+    /// [`FilterConfig::max_latency_s`]) are fused at their epoch with their exact
+    /// correlation to the current state (module docs).
+    ///
+    /// `Err` only for an uninitialised filter or a set of more than [`MAX_SET`]; every
+    /// other problem is a per-measurement [`Outcome`]. A numerical failure takes the
+    /// recovery path (covariance reset, [`Health::reinit_requested`]); so do
+    /// [`FilterConfig::divergence_gated_in_row`] sets in a row in which every
+    /// measurement was gated.
+    pub fn update(&mut self, set: &[Measurement]) -> Result<UpdateReport, FilterError> {
+        let mut report = UpdateReport::default();
+        self.update_into(set, &mut report)?;
+        Ok(report)
+    }
+
+    /// [`Mekf::update`] writing its report into `report` (cleared first), so a flight
+    /// loop reuses one report and nothing is copied or zeroed per step.
+    pub fn update_into(
+        &mut self,
+        set: &[Measurement],
+        report: &mut UpdateReport,
+    ) -> Result<(), FilterError> {
+        report.clear();
+        if self.state.is_none() {
+            return Err(FilterError::NotInitialised);
+        }
+        if set.len() > MAX_SET {
+            return Err(FilterError::SetTooLarge);
+        }
+        let mut dx = [0.0f32; 6];
+        let mut any = false;
+        let mut last_gated = None;
+        for m in set {
+            let sensor = m.sensor();
+            let fused = match m {
+                Measurement::Star(s) => self.fuse_star(s, &mut dx, any),
+                Measurement::Vector(v) => self.fuse_vector(v, &mut dx, any),
+            };
+            let status = match fused {
+                Ok(s) => s,
+                Err(e) => FusionStatus::invalid(sensor, e),
+            };
+            let mut recovery = None;
+            match status.outcome {
+                Outcome::Fused { .. } => {
+                    any = true;
+                    if let Some(st) = self.state.as_mut()
+                        && let Err(cause) =
+                            condition(&mut st.p, &self.cfg.p_floor, &mut self.health)
+                    {
+                        recovery = Some(cause);
+                    }
+                }
+                Outcome::Invalid(FilterError::Numerical) => {
+                    recovery = Some(RecoveryCause::NotPositiveDefinite);
+                }
+                _ => {}
+            }
+            if let Some(h) = self.health.sensor_mut(sensor) {
+                match status.outcome {
+                    Outcome::Fused { test_ratio } => {
+                        h.fused = h.fused.wrapping_add(1);
+                        h.gated_in_row = 0;
+                        h.last_test_ratio = test_ratio;
+                        h.last_nis = status.nis;
+                    }
+                    Outcome::Gated { test_ratio } => {
+                        h.gated = h.gated.wrapping_add(1);
+                        h.gated_in_row = h.gated_in_row.saturating_add(1);
+                        h.last_test_ratio = test_ratio;
+                        h.last_nis = status.nis;
+                        last_gated = Some(sensor);
+                    }
+                    Outcome::Invalid(_) => h.invalid = h.invalid.wrapping_add(1),
+                }
+            }
+            if let (Some(cause), Some(st)) = (recovery, self.state.as_mut()) {
+                // Corrections computed with the failed covariance are dropped.
+                dx = [0.0; 6];
+                any = false;
+                recover(st, &self.cfg, &mut self.health, cause);
+            }
+            report.push(status);
+        }
+        if let Some(st) = self.state.as_mut() {
+            if any {
+                reset(st, &dx);
+                if st.q.is_finite() && st.bias.iter().all(|c| c.is_finite()) && cov_finite(&st.p) {
+                    self.health.resets = self.health.resets.wrapping_add(1);
+                } else {
+                    // Unreachable with finite P and innovations; kept so no input can
+                    // leave a NaN state.
+                    recover(st, &self.cfg, &mut self.health, RecoveryCause::NonFinite);
+                }
+            }
+            // Divergence: sets in a row in which measurements came and every one was
+            // gated — the estimate has left all of its sensors.
+            if report.fused > 0 {
+                self.health.gated_sets_in_row = 0;
+            } else if let Some(sensor) = last_gated {
+                self.health.gated_sets_in_row = self.health.gated_sets_in_row.saturating_add(1);
+                if self.health.gated_sets_in_row >= self.cfg.divergence_gated_in_row {
+                    self.health.gated_sets_in_row = 0;
+                    recover(
+                        st,
+                        &self.cfg,
+                        &mut self.health,
+                        RecoveryCause::Divergence(sensor),
+                    );
+                }
+            }
+            self.health.trace_p = trace(&st.p);
+        }
+        Ok(())
+    }
+}
+
+/// What a fusion kernel found: NIS, diag S, and — when the gate passed, and the
+/// covariance was updated in place — the state correction.
+pub(super) struct KernelOut {
+    pub(super) nis: f32,
+    pub(super) s_diag: [f32; 3],
+    pub(super) correction: Option<[f32; 6]>,
+}
+
+impl KernelOut {
+    /// Fused or gated, with the test ratio against `gate`.
+    pub(super) fn outcome(&self, gate: f32) -> Outcome {
+        let test_ratio = self.nis / gate;
+        if self.correction.is_some() {
+            Outcome::Fused { test_ratio }
+        } else {
+            Outcome::Gated { test_ratio }
+        }
+    }
+}
+
+/// One fusion on the state: the kernel on P (or, for a late measurement, on `P − Q_w`,
+/// [`with_window`]); when it fused, the correction is added to the set's `dx`, the
+/// settle time moves to now, and a late fusion — whose change of coordinates can lose
+/// definiteness in f32 when many late solutions meet a bias still degrees per second
+/// uncertain — is checked positive definite (`Err(Numerical)` sends the caller down
+/// the recovery path). Inlined into both callers, as the code it replaced was.
+#[inline(always)]
+pub(super) fn fuse(
+    st: &mut State,
+    cfg: &FilterConfig,
+    win: Option<&Window>,
+    dx: &mut [f32; 6],
+    kernel: impl FnOnce(&mut Cov, &mut Consider) -> Result<KernelOut, FilterError>,
+) -> Result<KernelOut, FilterError> {
+    let q_w = win.map(|w| window_noise(w, cfg, st));
+    let out = with_window(&mut st.p, &mut st.x, q_w.as_ref(), kernel)?;
+    if let Some(corr) = out.correction {
+        st.t_settled_us = st.t_us;
+        if win.is_some() && !cov_positive_definite(&st.p) {
+            return Err(FilterError::Numerical);
+        }
+        for (x, c) in dx.iter_mut().zip(corr.iter()) {
+            *x += c;
+        }
+    }
+    Ok(out)
+}
