@@ -117,13 +117,12 @@ pub fn adis_setup() -> AdisSetup {
 const SUN_REPLY_TIMEOUT_US: u32 = 10_000;
 const STAR_REPLY_TIMEOUT_US: u32 = 40_000;
 
-/// An SS-411 at `address`: its measurement given 50 ms (the sensor measures at 5 Hz,
+/// An SS-411 (its address is `flight::ports::NSP_ADDRESSES`): its measurement given 50 ms (the sensor measures at 5 Hz,
 /// 200 ms a period; its own measurement time is not published, *uncertain*), status
 /// polled every 10 ms.
 #[must_use]
-pub fn sun_config(address: u8) -> Ss411Config {
+pub fn sun_config() -> Ss411Config {
     Ss411Config {
-        address,
         link: LinkConfig {
             reply_timeout_us: SUN_REPLY_TIMEOUT_US,
             ..LinkConfig::default()
@@ -134,11 +133,10 @@ pub fn sun_config(address: u8) -> Ss411Config {
     }
 }
 
-/// The star tracker at its address on the bus, 40 ms for its reply.
+/// The star tracker: 40 ms for its reply (its address is `flight::ports::NSP_ADDRESSES`).
 #[must_use]
 pub fn star_config() -> StarTrackerConfig {
     StarTrackerConfig {
-        address: flight::ports::NSP_ADDRESSES.star_tracker,
         link: LinkConfig {
             reply_timeout_us: STAR_REPLY_TIMEOUT_US,
             ..LinkConfig::default()

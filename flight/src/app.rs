@@ -45,6 +45,8 @@ use crate::health::{BoardInfo, Counters};
 use crate::link::{
     self, APID_APP, AttitudeTm, Command, Deframer, MAX_FRAME, Mode, Received, Reject, Status,
 };
+/// The hardware the application runs on (defined beside the ports it is made of).
+pub use crate::ports::Hardware;
 use crate::ports::{Fault, Imu, StarCamera, SunSensor};
 use crate::refs::service::{ReferenceService, Refs, ServiceConfig};
 
@@ -134,19 +136,6 @@ enum Tm {
     Health = 2,
     Status = 3,
     Verdict = 4,
-}
-
-/// The sensors, as the application's ports.
-#[derive(Debug)]
-pub struct Hardware<I, S1, S2, T> {
-    /// The IMU.
-    pub imu: I,
-    /// Sun sensor in slot 0.
-    pub sun1: S1,
-    /// Sun sensor in slot 1.
-    pub sun2: S2,
-    /// The star tracker.
-    pub star: T,
 }
 
 /// The flight application with `H` gyro samples of filter history (enough to cover

@@ -14,8 +14,9 @@ use sensor_drivers::adis16405::{
     register,
 };
 use sensor_drivers::clock::Clock;
-use sensor_drivers::ss411::{Ss411, SunReading};
-use sensor_drivers::star_tracker::{StarResult, StarTracker};
+use sensor_drivers::ss411::{Ss411, Ss411Config, SunReading};
+use sensor_drivers::star_tracker::{StarResult, StarTracker, StarTrackerConfig};
+use sensor_drivers::uart::SharedUart;
 
 /// Why a sensor could not be read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -85,6 +86,61 @@ pub const NSP_ADDRESSES: NspAddresses = NspAddresses {
     sun: [0x39, 0x3A],
     star_tracker: 0x0E,
 };
+
+/// The sensors, as the application's ports.
+#[derive(Debug)]
+pub struct Hardware<I, S1, S2, T> {
+    /// The IMU.
+    pub imu: I,
+    /// Sun sensor in slot 0.
+    pub sun1: S1,
+    /// Sun sensor in slot 1.
+    pub sun2: S2,
+    /// The star tracker.
+    pub star: T,
+}
+
+/// The flight hardware on one NSP bus: the IMU, and the two sun sensors and the star
+/// tracker sharing `bus`.
+pub type NspHardware<'a, I, U, D, C> = Hardware<
+    I,
+    Ss411<SharedUart<'a, U>, D, C>,
+    Ss411<SharedUart<'a, U>, D, C>,
+    StarTracker<SharedUart<'a, U>, D, C>,
+>;
+
+/// Fit the flight hardware: `imu`, and the NSP sensors on `bus` at [`NSP_ADDRESSES`]
+/// (whatever address the configurations carry), each with a copy of `delay` and
+/// `clock`. The one assembly the board, the processor-in-the-loop build and the
+/// simulator use; only the bus, the delay and the clock differ between them.
+pub fn nsp_hardware<I, U, D, C>(
+    imu: I,
+    bus: &core::cell::RefCell<U>,
+    delay: D,
+    clock: C,
+    sun: Ss411Config,
+    star: StarTrackerConfig,
+) -> NspHardware<'_, I, U, D, C>
+where
+    U: Read + Write + ReadReady,
+    D: DelayNs + Clone,
+    C: Clock + Clone,
+{
+    let sun_at = |address: u8| {
+        let cfg = Ss411Config { address, ..sun };
+        Ss411::with_clock(SharedUart::new(bus), delay.clone(), clock.clone(), cfg)
+    };
+    let star = StarTrackerConfig {
+        address: NSP_ADDRESSES.star_tracker,
+        ..star
+    };
+    Hardware {
+        imu,
+        sun1: sun_at(NSP_ADDRESSES.sun[0]),
+        sun2: sun_at(NSP_ADDRESSES.sun[1]),
+        star: StarTracker::with_clock(SharedUart::new(bus), delay, clock, star),
+    }
+}
 
 /// One IMU sample: the gyro and the magnetometer of the burst read.
 #[derive(Clone, Copy, Debug, PartialEq)]

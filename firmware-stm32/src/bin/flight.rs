@@ -28,7 +28,7 @@
 //! The reset cause and the last panic's location (kept in the RTC backup registers,
 //! `persist.rs`) go into every status packet.
 //!
-//! `src/pil.rs` is the same application on a board layer QEMU models, flown by
+//! `src/bin/pil.rs` is the same application on a board layer QEMU models, flown by
 //! `host-sim pil` (processor in the loop).
 //!
 //! Built for the host this prints how to build it.
@@ -68,16 +68,14 @@ mod app {
     use defmt_rtt as _;
     use embedded_hal::delay::DelayNs;
     use embedded_hal_bus::spi::ExclusiveDevice;
-    use flight::app::{FlightApp, Hardware};
+    use flight::app::FlightApp;
     use flight::gps_setup::FACTORY_BAUD;
     use flight::health::BoardInfo;
-    use flight::ports::{AdisImu, NSP_ADDRESSES};
+    use flight::ports::{AdisImu, nsp_hardware};
     use heapless::spsc::{Consumer, Queue};
     use sensor_drivers::adis16405::Timing;
     use sensor_drivers::paced_tx::{PacedTx, TxConfig};
-    use sensor_drivers::ss411::Ss411;
-    use sensor_drivers::star_tracker::StarTracker;
-    use sensor_drivers::uart::{RingUart, Rs485Tx, RxCounters, RxFeeder, SharedUart};
+    use sensor_drivers::uart::{RingUart, Rs485Tx, RxCounters, RxFeeder};
     use stm32f4xx_hal::gpio::PushPull;
     use stm32f4xx_hal::gpio::{Edge, Input, Output, PA1, PB0, PB12, PB13, PB14, PB15, PinState};
     use stm32f4xx_hal::pac;
@@ -420,32 +418,20 @@ mod app {
     )]
     fn idle(mut ctx: idle::Context) -> ! {
         let bus = RefCell::new(ctx.local.nsp);
-        let mut hw = Hardware {
-            imu: AdisImu::new(
-                ctx.local.imu_spi,
-                CycleDelay,
-                Timing::default(),
-                firmware_stm32::config::adis_setup(),
-            ),
-            sun1: Ss411::with_clock(
-                SharedUart::new(&bus),
-                CycleDelay,
-                CycleClock::default(),
-                firmware_stm32::config::sun_config(NSP_ADDRESSES.sun[0]),
-            ),
-            sun2: Ss411::with_clock(
-                SharedUart::new(&bus),
-                CycleDelay,
-                CycleClock::default(),
-                firmware_stm32::config::sun_config(NSP_ADDRESSES.sun[1]),
-            ),
-            star: StarTracker::with_clock(
-                SharedUart::new(&bus),
-                CycleDelay,
-                CycleClock::default(),
-                firmware_stm32::config::star_config(),
-            ),
-        };
+        let imu = AdisImu::new(
+            ctx.local.imu_spi,
+            CycleDelay,
+            Timing::default(),
+            firmware_stm32::config::adis_setup(),
+        );
+        let mut hw = nsp_hardware(
+            imu,
+            &bus,
+            CycleDelay,
+            CycleClock::default(),
+            firmware_stm32::config::sun_config(),
+            firmware_stm32::config::star_config(),
+        );
         let mut app: FlightApp<32> = match FlightApp::new(firmware_stm32::config::app_config()) {
             Ok(a) => a,
             Err(e) => panic!(

@@ -58,8 +58,8 @@ mod app {
     use cortex_m_semihosting::hprintln;
     use defmt_rtt as _;
     use embedded_hal::delay::DelayNs;
-    use flight::app::{FlightApp, Hardware};
-    use flight::ports::{AdisImu, NSP_ADDRESSES};
+    use flight::app::FlightApp;
+    use flight::ports::{AdisImu, nsp_hardware};
     use heapless::spsc::{Consumer, Queue};
     use pil_protocol::{
         self as pil, Done, FilterState, Kind, PilConfig, Tick, Tunnel, TunnelError,
@@ -67,9 +67,9 @@ mod app {
     use sensor_drivers::adis16405::Timing;
     use sensor_drivers::clock::{Clock, PauseClock};
     use sensor_drivers::paced_tx::{PacedTx, TxConfig, TxError, WholeWrite};
-    use sensor_drivers::ss411::{Ss411, Ss411Config};
-    use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConfig};
-    use sensor_drivers::uart::{RingUart, Rs485Tx, RxCounters, RxFeeder, SharedUart};
+    use sensor_drivers::ss411::Ss411Config;
+    use sensor_drivers::star_tracker::{QuaternionOrder, StarTrackerConfig};
+    use sensor_drivers::uart::{RingUart, Rs485Tx, RxCounters, RxFeeder};
     use stm32f4xx_hal::pac;
     use stm32f4xx_hal::prelude::*;
     use stm32f4xx_hal::serial::{self, Rx, Serial, Tx};
@@ -486,52 +486,30 @@ mod app {
             last: watch.now(),
             ticks: 0,
         };
-        let sun = |address: u8| {
-            Ss411::with_clock(
-                SharedUart::new(&nsp),
-                PilDelay {
-                    watch,
-                    nsp: ctx.local.nsp_seen,
-                },
-                clock,
-                Ss411Config {
-                    address,
-                    fov_half_angle_deg: cfg.sun_fov_deg,
-                    ..Ss411Config::default()
-                },
-            )
+        let delay = PilDelay {
+            watch,
+            nsp: ctx.local.nsp_seen,
         };
-        let mut hw = Hardware {
-            imu: AdisImu::new(
-                pil::TunnelSpi::new(SimTunnel { link: &link, watch }),
-                PilDelay {
-                    watch,
-                    nsp: ctx.local.nsp_seen,
-                },
-                Timing::default(),
-                cfg.adis,
-            ),
-            sun1: sun(NSP_ADDRESSES.sun[0]),
-            sun2: sun(NSP_ADDRESSES.sun[1]),
-            star: StarTracker::with_clock(
-                SharedUart::new(&nsp),
-                PilDelay {
-                    watch,
-                    nsp: ctx.local.nsp_seen,
-                },
-                clock,
-                StarTrackerConfig {
-                    order: if cfg.star_scalar_first {
-                        QuaternionOrder::ScalarFirst
-                    } else {
-                        QuaternionOrder::ScalarLast
-                    },
-                    body_to_tracker: cfg.star_body_to_tracker,
-                    address: NSP_ADDRESSES.star_tracker,
-                    ..StarTrackerConfig::default()
-                },
-            ),
+        let imu = AdisImu::new(
+            pil::TunnelSpi::new(SimTunnel { link: &link, watch }),
+            delay,
+            Timing::default(),
+            cfg.adis,
+        );
+        let sun = Ss411Config {
+            fov_half_angle_deg: cfg.sun_fov_deg,
+            ..Ss411Config::default()
         };
+        let star = StarTrackerConfig {
+            order: if cfg.star_scalar_first {
+                QuaternionOrder::ScalarFirst
+            } else {
+                QuaternionOrder::ScalarLast
+            },
+            body_to_tracker: cfg.star_body_to_tracker,
+            ..StarTrackerConfig::default()
+        };
+        let mut hw = nsp_hardware(imu, &nsp, delay, clock, sun, star);
         let mut gps = [0u8; pil::MAX_PAYLOAD];
         let mut chunk = [0u8; 64];
         let mut done_buf = [0u8; pil::MAX_PAYLOAD];

@@ -7,14 +7,14 @@ use ekf_core::{
     Arw, CorrelatedError, DatasheetFigures, FilterConfig, Rrw, VectorNoise, VectorSensorFigures,
     units,
 };
-use flight::app::{AppConfig, FlightApp, Hardware};
-use flight::ports::{AdisImu, AdisSetup, NSP_ADDRESSES};
+use flight::app::{AppConfig, FlightApp};
+use flight::ports::{AdisImu, AdisSetup, NspHardware, nsp_hardware};
 use flight::refs::field::{Dipole as FlightDipole, FieldModel as FlightField};
 use flight::refs::service::ServiceConfig;
 use sensor_drivers::adis16405::{Calibration, GyroRange, TimeBase, Timing};
-use sensor_drivers::ss411::{Ss411, Ss411Config};
-use sensor_drivers::star_tracker::{QuaternionOrder, StarTracker, StarTrackerConfig};
-use sensor_drivers::uart::SharedUart;
+use sensor_drivers::clock::PauseClock;
+use sensor_drivers::ss411::Ss411Config;
+use sensor_drivers::star_tracker::{QuaternionOrder, StarTrackerConfig};
 use std::cell::RefCell;
 
 use crate::error::SimError;
@@ -39,12 +39,7 @@ pub type SimApp = FlightApp<64>;
 pub type NspWire = RefCell<NspUart<NspBus>>;
 /// The production drivers on any SPI device and any UART (the sun sensors and the
 /// star tracker sharing it), pausing on the board's clock.
-pub type DriversOn<'a, SPI, U> = Hardware<
-    AdisImu<SPI, SimTime>,
-    Ss411<SharedUart<'a, U>, SimTime>,
-    Ss411<SharedUart<'a, U>, SimTime>,
-    StarTracker<SharedUart<'a, U>, SimTime>,
->;
+pub type DriversOn<'a, SPI, U> = NspHardware<'a, AdisImu<SPI, SimTime>, U, SimTime, PauseClock>;
 /// The NSP bus as the board's USART2 drives it: the bus model behind a transmitter
 /// that takes bytes at the baud ([`StrictTx`]), behind the board's pacing adapter.
 pub type PacedNsp<U> = PacedTx<StrictTx<U>, SimTime, SimTime>;
@@ -224,8 +219,8 @@ pub fn adis_setup(sc: &Scenario, mag_sf: &M3, mag_bias: &V3) -> AdisSetup {
 }
 
 /// The drivers on the devices, as the application's hardware: the IMU on its SPI
-/// device, the sun sensors (0x39, 0x3A) and the star tracker (0x0E) sharing `bus`,
-/// their pauses on the board's clock `time`.
+/// device, the sun sensors and the star tracker sharing `bus` at the flight
+/// software's addresses, their pauses on the board's clock `time`.
 pub fn hardware<'a, SPI, U>(
     sc: &Scenario,
     imu: SPI,
@@ -237,35 +232,22 @@ where
     SPI: embedded_hal::spi::SpiDevice,
     U: embedded_io::Read + embedded_io::Write + embedded_io::ReadReady,
 {
-    let [s1, s2] = NSP_ADDRESSES.sun.map(|address| {
-        let cfg = Ss411Config {
-            address,
-            fov_half_angle_deg: sc.sun_sensors.fov_deg as f32,
-            ..Ss411Config::default()
-        };
-        Ss411::new(SharedUart::new(bus), time.clone(), cfg)
-    });
     let q_mount = dcm_to_q(&star_mount(sc));
-    let tracker = StarTracker::new(
-        SharedUart::new(bus),
-        time.clone(),
-        StarTrackerConfig {
-            order: if sc.star_tracker.scalar_first {
-                QuaternionOrder::ScalarFirst
-            } else {
-                QuaternionOrder::ScalarLast
-            },
-            body_to_tracker: [q_mount[0], q_mount[1], q_mount[2], q_mount[3]],
-            address: NSP_ADDRESSES.star_tracker,
-            ..StarTrackerConfig::default()
+    let sun = Ss411Config {
+        fov_half_angle_deg: sc.sun_sensors.fov_deg as f32,
+        ..Ss411Config::default()
+    };
+    let star = StarTrackerConfig {
+        order: if sc.star_tracker.scalar_first {
+            QuaternionOrder::ScalarFirst
+        } else {
+            QuaternionOrder::ScalarLast
         },
-    );
-    Hardware {
-        imu: AdisImu::new(imu, time.clone(), Timing::default(), setup),
-        sun1: s1,
-        sun2: s2,
-        star: tracker,
-    }
+        body_to_tracker: [q_mount[0], q_mount[1], q_mount[2], q_mount[3]],
+        ..StarTrackerConfig::default()
+    };
+    let imu = AdisImu::new(imu, time.clone(), Timing::default(), setup);
+    nsp_hardware(imu, bus, time.clone(), PauseClock::default(), sun, star)
 }
 
 /// The application for `sc`, in `Boot`.
