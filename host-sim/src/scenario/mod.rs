@@ -252,7 +252,7 @@ pub struct SunConfig {
     pub mount_error_deg: f64,
     /// Earth albedo: the reflectivity ρ of a diffusely reflecting Earth (Lambert; the
     /// Earth's mean Bond albedo is ≈ 0.30), whose sunlit disc inside the field of view
-    /// pulls each reading toward it (`host_sim::albedo`); 0: no albedo.
+    /// pulls each reading toward it (`host_sim::truth::albedo`); 0: no albedo.
     pub albedo: f64,
     /// With albedo on: the light a sensor needs to give a reading, as a fraction of
     /// the full Sun at normal incidence (the SS-411's own threshold is not published;
