@@ -14,9 +14,12 @@ use sensor_drivers::adis16405::{
     register,
 };
 use sensor_drivers::clock::Clock;
-use sensor_drivers::ss411::{Ss411, Ss411Config, SunReading};
-use sensor_drivers::star_tracker::{StarResult, StarTracker, StarTrackerConfig};
-use sensor_drivers::uart::SharedUart;
+use sensor_drivers::ss411::{Ss411, SunReading};
+use sensor_drivers::star_tracker::{StarResult, StarTracker};
+// The shared-bus handle, and so the NSP assembly, is not built for msp430: its receive
+// ring needs atomics that target lacks (sensor-drivers gates its `uart`).
+#[cfg(not(target_arch = "msp430"))]
+use sensor_drivers::{ss411::Ss411Config, star_tracker::StarTrackerConfig, uart::SharedUart};
 
 /// Why a sensor could not be read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -102,6 +105,7 @@ pub struct Hardware<I, S1, S2, T> {
 
 /// The flight hardware on one NSP bus: the IMU, and the two sun sensors and the star
 /// tracker sharing `bus`.
+#[cfg(not(target_arch = "msp430"))]
 pub type NspHardware<'a, I, U, D, C> = Hardware<
     I,
     Ss411<SharedUart<'a, U>, D, C>,
@@ -113,6 +117,7 @@ pub type NspHardware<'a, I, U, D, C> = Hardware<
 /// (whatever address the configurations carry), each with a copy of `delay` and
 /// `clock`. The one assembly the board, the processor-in-the-loop build and the
 /// simulator use; only the bus, the delay and the clock differ between them.
+#[cfg(not(target_arch = "msp430"))]
 pub fn nsp_hardware<I, U, D, C>(
     imu: I,
     bus: &core::cell::RefCell<U>,

@@ -5,8 +5,8 @@
 #![no_main]
 
 use flight::app::FlightApp;
-use pil_protocol::{Done, PilConfig, Reader, Tick, spi_ops};
 use libfuzzer_sys::fuzz_target;
+use pil_protocol::{Done, PilConfig, Reader, Tick, spi_ops};
 
 fuzz_target!(|data: &[u8]| {
     let mut r = Reader::new();
