@@ -17,11 +17,28 @@ pub fn cross_matrix(v: &Vec3) -> Mat3 {
     Mat3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// The unit vector along `v`, or `None` if `v` is zero or not finite. A vector whose
-/// largest component lies outside [1e-18, 1e18] (where `|v|²` would overflow or lose
-/// digits) is first divided by that component, so no finite input overflows.
+/// The unit vector along `v`, or `None` if `v` is zero or not finite.
+///
+/// When `|v|²` lies in (1e-36, 1e36) — so every component is finite and no square
+/// overflows or loses digits that matter — `v` is scaled by [`rsqrt_normal`] of it:
+/// one product, two comparisons and the reciprocal root. Any other input (zero,
+/// non-finite, or a largest component outside about [1e-18, 1e18]) takes
+/// [`normalize3_scaled`], which divides by the largest component first so that no
+/// finite input overflows.
 #[must_use]
 pub fn normalize3(v: &Vec3) -> Option<Vec3> {
+    let n2 = v.norm_squared();
+    if n2 > 1e-36 && n2 < 1e36 {
+        return Some(v * rsqrt_normal(n2));
+    }
+    normalize3_scaled(v)
+}
+
+/// [`normalize3`] for inputs near the ends of the f32 range: `None` for a zero or
+/// non-finite `v`, otherwise `v` divided by its largest component, then normalised.
+#[must_use]
+#[inline(never)]
+pub fn normalize3_scaled(v: &Vec3) -> Option<Vec3> {
     if !v.iter().all(|c| c.is_finite()) {
         return None;
     }
@@ -31,12 +48,31 @@ pub fn normalize3(v: &Vec3) -> Option<Vec3> {
     if m == 0.0 {
         return None;
     }
-    let s = if (1e-18..=1e18).contains(&m) {
-        *v
-    } else {
-        v / m
-    };
+    let s = v / m;
     Some(s * (1.0 / sqrt(s.norm_squared())))
+}
+
+/// `1/√x` for `x` in (1e-36, 1e36), the range [`normalize3`] and
+/// [`crate::quat::Quat::normalized`] hand it. With a hardware FPU: the
+/// exponent-halving estimate of [`sqrt_newton`] (relative error ≤ 1.8e-3) and three
+/// Newton steps, within 2 ulp of the correctly rounded value
+/// (`cargo test -p ekf-core --test closed_form`); in soft float, `1/libm::sqrtf(x)`.
+#[must_use]
+#[inline(always)]
+pub fn rsqrt_normal(x: f32) -> f32 {
+    #[cfg(any(target_abi = "eabihf", not(target_arch = "arm")))]
+    {
+        let mut r = f32::from_bits(0x5f37_5a86_u32.wrapping_sub(x.to_bits() >> 1));
+        let h = 0.5 * x;
+        r *= 1.5 - h * r * r;
+        r *= 1.5 - h * r * r;
+        r *= 1.5 - h * r * r;
+        r
+    }
+    #[cfg(not(any(target_abi = "eabihf", not(target_arch = "arm"))))]
+    {
+        1.0 / libm::sqrtf(x)
+    }
 }
 
 /// A matrix from a row-major array.

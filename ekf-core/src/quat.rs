@@ -61,10 +61,25 @@ impl Quat {
     }
 
     /// The unit quaternion along `self`, or `None` for a zero or non-finite input.
-    /// Scales by the largest component first when it lies outside [1e-18, 1e18], so no
-    /// finite input overflows.
+    /// As [`crate::math::normalize3`]: `|q|²` in (1e-36, 1e36) is scaled by its
+    /// reciprocal root at once; anything else is divided by its largest component
+    /// first, so no finite input overflows.
     #[must_use]
     pub fn normalized(&self) -> Option<Quat> {
+        let n2 = self.v.norm_squared() + self.w * self.w;
+        if n2 > 1e-36 && n2 < 1e36 {
+            let k = crate::math::rsqrt_normal(n2);
+            return Some(Quat {
+                v: self.v * k,
+                w: self.w * k,
+            });
+        }
+        self.normalized_scaled()
+    }
+
+    /// [`Quat::normalized`] for inputs near the ends of the f32 range.
+    #[inline(never)]
+    fn normalized_scaled(&self) -> Option<Quat> {
         if !self.is_finite() {
             return None;
         }
@@ -78,11 +93,7 @@ impl Quat {
         if m == 0.0 {
             return None;
         }
-        let (v, w) = if (1e-18..=1e18).contains(&m) {
-            (self.v, self.w)
-        } else {
-            (self.v / m, self.w / m)
-        };
+        let (v, w) = (self.v / m, self.w / m);
         let k = 1.0 / crate::math::sqrt(v.norm_squared() + w * w);
         Some(Quat { v: v * k, w: w * k })
     }

@@ -304,3 +304,71 @@ fn the_filter_square_root_is_within_one_ulp() {
     assert_eq!(ekf_core::math::sqrt(0.0), 0.0);
     println!("math::sqrt: worst {worst} ulp");
 }
+
+#[test]
+fn the_reciprocal_root_and_the_normalisations_are_within_two_ulp() {
+    // `rsqrt_normal` over its whole range (1e-36, 1e36), every exponent and a spread of
+    // mantissas, against the f64 value rounded to f32.
+    let mut worst = 0i64;
+    for e in 1u32..255 {
+        for m in (0u32..(1 << 23)).step_by(4099) {
+            let x = f32::from_bits((e << 23) | m);
+            if !(x > 1e-36 && x < 1e36) {
+                continue;
+            }
+            let got = ekf_core::math::rsqrt_normal(x);
+            let want = (1.0 / f64::from(x).sqrt()) as f32;
+            let ulps = (got.to_bits() as i64 - want.to_bits() as i64).abs();
+            worst = worst.max(ulps);
+            assert!(ulps <= 2, "rsqrt({x:e}) = {got:e}, want {want:e}");
+        }
+    }
+    println!("math::rsqrt_normal: worst {worst} ulp");
+    // normalize3 and Quat::normalized on both of their paths: each component within
+    // 3 ulp of the f64 unit vector, and the refusals.
+    let unit = |v: [f64; 4]| {
+        let n = v.iter().map(|c| c * c).sum::<f64>().sqrt();
+        v.map(|c| (c / n) as f32)
+    };
+    let close = |got: f32, want: f32| {
+        (got.to_bits() as i64 - want.to_bits() as i64).abs() <= 3 || (got - want).abs() < 1e-37
+    };
+    for v in [
+        [3.0f32, -4.0, 12.0],
+        [1e-17, 2e-17, -2e-17],
+        [1e-20, 3e-20, 0.0],
+        [5e17, -1e18, 2e17],
+        [1e30, 1e30, -1e30],
+        [f32::MAX, f32::MAX, 0.0],
+        [1e-40, 0.0, 0.0],
+        [0.1, 0.2, 0.3],
+    ] {
+        let want = unit([v[0] as f64, v[1] as f64, v[2] as f64, 0.0]);
+        let got = ekf_core::math::normalize3(&ekf_core::math::Vec3::from(v)).unwrap();
+        for k in 0..3 {
+            assert!(close(got[k], want[k]), "{v:?}: {got:?} against {want:?}");
+        }
+        let q = ekf_core::Quat::from_array([v[0], v[1], v[2], v[0]])
+            .normalized()
+            .unwrap();
+        let want = unit([v[0] as f64, v[1] as f64, v[2] as f64, v[0] as f64]);
+        for (k, got) in [q.v.x, q.v.y, q.v.z, q.w].into_iter().enumerate() {
+            assert!(close(got, want[k]), "{v:?}: {q:?} against {want:?}");
+        }
+    }
+    for v in [
+        [0.0f32, 0.0, 0.0],
+        [f32::NAN, 1.0, 0.0],
+        [f32::INFINITY, 0.0, 0.0],
+        [1e30, f32::NEG_INFINITY, 0.0],
+    ] {
+        assert_eq!(
+            ekf_core::math::normalize3(&ekf_core::math::Vec3::from(v)),
+            None
+        );
+        assert_eq!(
+            ekf_core::Quat::from_array([v[0], v[1], v[2], 0.0]).normalized(),
+            None
+        );
+    }
+}

@@ -544,6 +544,7 @@ fn split(dx: &[f32; 6]) -> (Vec3, Vec3) {
 /// `(3 − x)/2` and four Newton steps (relative error at x = ⅓ after each: 7 %, 8e-3,
 /// 9e-5, then at f32 resolution) — no square root or division, for the telemetry
 /// scaling only.
+#[inline(always)]
 fn rsqrt_near_one(x: f32) -> f32 {
     let mut r = 1.5 - 0.5 * x;
     r *= 1.5 - 0.5 * x * r * r;

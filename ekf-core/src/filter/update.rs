@@ -233,21 +233,22 @@ pub(super) fn fuse(
     let q_w = win.map(|w| window_noise(w, cfg, st));
     // With gyro-calibration states, `P Hᵀ` of the covariance the kernel updates, and
     // its gain.
-    let on = cal.on();
-    let mut pht = None;
-    let mut gain = None;
-    let out = with_window(&mut st.p, &mut st.x, q_w.as_ref(), |p, x| {
-        let slot = if on {
+    let out = if cal.on() {
+        let mut pht = None;
+        let mut gain = None;
+        let out = with_window(&mut st.p, &mut st.x, q_w.as_ref(), |p, x| {
             pht = Some(GyroCal::pht(p, x, n_corr, &rows));
-            Some(&mut gain)
-        } else {
-            None
-        };
-        kernel(p, x, slot)
-    })?;
-    if let (Some(pht), Some(g)) = (&pht, &gain) {
-        cal.fused((&rows, n_corr), pht, &g.s_inv, &g.w);
-    }
+            kernel(p, x, Some(&mut gain))
+        })?;
+        if let (Some(pht), Some(g)) = (&pht, &gain) {
+            cal.fused((&rows, n_corr), pht, &g.s_inv, &g.w);
+        }
+        out
+    } else {
+        with_window(&mut st.p, &mut st.x, q_w.as_ref(), |p, x| {
+            kernel(p, x, None)
+        })?
+    };
     if let Some(corr) = out.correction {
         st.t_settled_us = st.t_us;
         if win.is_some() && !cov_positive_definite(&st.p) {
