@@ -283,15 +283,26 @@ impl Instruments {
         self.gyro_bias + self.bias_gm.x + (self.gyro_sf - M3::identity()) * world.w_mean
     }
 
-    /// The gyro bias as the flight filter models it, rad/s: the effective bias for the
-    /// six-state filter; the additive bias alone when the filter carries the scale
-    /// and misalignment terms (`filter.gyro_calibration`), which then model the rest.
-    pub fn filter_bias(&self, world: &World) -> V3 {
-        if self.sc.filter.gyro_calibration == crate::scenario::GyroCalMode::Off {
-            self.effective_bias(world)
-        } else {
-            self.gyro_bias + self.bias_gm.x
+    /// The gyro bias as the flight filter models it, rad/s. With the filter carrying
+    /// the scale and misalignment terms (`filter.gyro_calibration`), which then model
+    /// the rest, the additive bias alone. Otherwise the bias `β` its rate model
+    /// `ω = (I − N̂)(ω̃ − β)` needs, with `N̂` the fixed correction it applies
+    /// (`correction`, a ground calibration; zero without one): from `ω̃ = G ω + b`,
+    /// `β = b + (G − (I − N̂)⁻¹) ω`, at the step's mean rate.
+    pub fn filter_bias(&self, world: &World, correction: Option<&M3>) -> V3 {
+        let bias = self.gyro_bias + self.bias_gm.x;
+        if self.sc.filter.gyro_calibration != crate::scenario::GyroCalMode::Off {
+            return bias;
         }
+        let Some(n) = correction else {
+            return self.effective_bias(world);
+        };
+        // A correction the flight software accepted is within 5 % and 0.01 rad per term,
+        // so I − N̂ is invertible.
+        let g_seen = (M3::identity() - n)
+            .try_inverse()
+            .unwrap_or_else(M3::identity);
+        bias + (self.gyro_sf - g_seen) * world.w_mean
     }
 
     /// Present the world at its current time to every device: the IMU's next sample

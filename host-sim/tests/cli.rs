@@ -360,6 +360,62 @@ fn calibrate_fits_a_run_and_writes_the_telecommand_the_flight_software_takes() {
         }
         other => panic!("{other:?}"),
     }
+    // Uplinked into a run, the frame is accepted; the same frame with one byte of its
+    // CRC changed is refused for its CRC (verdict code 2).
+    let bad = dir.join("bad.txt");
+    let mut corrupt = hex.to_string();
+    let k = corrupt.len() - 6;
+    let flipped = if &corrupt[k..k + 2] == "00" {
+        "01"
+    } else {
+        "00"
+    };
+    corrupt.replace_range(k..k + 2, flipped);
+    std::fs::write(&bad, format!("# one bad frame\n{corrupt}\n")).unwrap();
+    let tc_at = format!("{}@100", out.join("telecommands.txt").display());
+    let bad_at = format!("{}@200", bad.display());
+    let up = dir.join("up");
+    let (ok, text) = host_sim(&[
+        "run",
+        "--scenario",
+        "thesis-4",
+        "--duration",
+        "300",
+        "--uplink",
+        &tc_at,
+        "--uplink",
+        &bad_at,
+        "--out",
+        up.to_str().unwrap(),
+        "--force",
+    ]);
+    assert!(ok, "{text}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(up.join("summary.json")).unwrap()).unwrap();
+    let verdicts: Vec<(u64, u64)> = summary["telecommand_verdicts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| (v["apid"].as_u64().unwrap(), v["code"].as_u64().unwrap()))
+        .collect();
+    assert!(verdicts.contains(&(0x185, 0)), "{verdicts:?}");
+    assert!(verdicts.contains(&(0x187, 0)), "{verdicts:?}");
+    assert!(verdicts.iter().any(|&(_, c)| c == 2), "{verdicts:?}");
+    for (arg, says) in [
+        ("telecommands.txt", "FILE@T"),
+        ("nowhere.txt@0", "nowhere.txt"),
+        (bad_at.replace("@200", "@soon").as_str(), "not a time"),
+    ] {
+        let (ok, text) = host_sim(&[
+            "run",
+            "--uplink",
+            arg,
+            "--out",
+            up.to_str().unwrap(),
+            "--force",
+        ]);
+        assert!(!ok && text.contains(says), "--uplink {arg}: {text}");
+    }
     // A noise figure that is not one is a usage error.
     let (ok, text) = host_sim(&["calibrate", run.to_str().unwrap(), "--noise-t", "0"]);
     assert!(!ok && text.contains("--noise-t"), "{text}");

@@ -5,6 +5,7 @@
 use host_sim::analysis::gyro_batch::{self, GyroNoise, GyroSample, StarFix};
 use host_sim::run::{RunOptions, Start, run};
 use host_sim::scenario::mounting::star_mount;
+use host_sim::scenario::telecommands::GroundTelecommand;
 use host_sim::scenario::{COMMISSIONING_MANOEUVRE, Scenario};
 use host_sim::truth::math::{M3, Q, V3};
 
@@ -17,42 +18,48 @@ fn g_seen(sc: &Scenario, seed: u64) -> M3 {
     start.truth.inst.gyro_sf * m.transpose()
 }
 
+/// Fly seed `seed`'s manoeuvre (to its end, scored from 0) and calibrate the gyro from
+/// its record as `host-sim calibrate` does: the scenario flown and the calibration.
+fn calibrated(base: &Scenario, seed: u64) -> (Scenario, gyro_batch::GyroBatch) {
+    let mut sc = base.dispersed(seed).expect("dispersion");
+    sc.duration_s = Some(COMMISSIONING_MANOEUVRE.end_s());
+    sc.metrics_from_s = 0.0;
+    let opts = RunOptions {
+        seed,
+        log: true,
+        series_every: 0,
+    };
+    let result = run(&sc, opts).expect("runs");
+    let logs = result.logs.expect("logs kept");
+    let mut gyro = Vec::new();
+    let mut stars = Vec::new();
+    for r in &logs.meas {
+        match r.sensor {
+            "gyro" => gyro.push(GyroSample {
+                t: r.t,
+                rate: V3::new(r.m[0], r.m[1], r.m[2]),
+            }),
+            "star" => stars.push(StarFix {
+                t: r.t,
+                q: Q::from(r.m),
+            }),
+            _ => {}
+        }
+    }
+    stars.sort_by(|a, b| a.t.total_cmp(&b.t));
+    let cal =
+        gyro_batch::calibrate(&gyro, &stars, &GyroNoise::of_scenario(&sc)).expect("calibrates");
+    (sc, cal)
+}
+
 #[test]
 fn the_ground_calibration_lands_within_3_sigma_of_each_seeds_truth() {
     let base = Scenario::built_in("commissioning").expect("built-in");
-    let end = COMMISSIONING_MANOEUVRE.end_s();
     let seeds = 20u64;
     let mut inside = [0usize; 9];
     let mut sigma = [0.0f64; 9];
     for seed in 1..=seeds {
-        let mut sc = base.dispersed(seed).expect("dispersion");
-        sc.duration_s = Some(end);
-        sc.metrics_from_s = 0.0;
-        let opts = RunOptions {
-            seed,
-            log: true,
-            series_every: 0,
-        };
-        let result = run(&sc, opts).expect("runs");
-        let logs = result.logs.expect("logs kept");
-        let mut gyro = Vec::new();
-        let mut stars = Vec::new();
-        for r in &logs.meas {
-            match r.sensor {
-                "gyro" => gyro.push(GyroSample {
-                    t: r.t,
-                    rate: V3::new(r.m[0], r.m[1], r.m[2]),
-                }),
-                "star" => stars.push(StarFix {
-                    t: r.t,
-                    q: Q::from(r.m),
-                }),
-                _ => {}
-            }
-        }
-        stars.sort_by(|a, b| a.t.total_cmp(&b.t));
-        let cal =
-            gyro_batch::calibrate(&gyro, &stars, &GyroNoise::of_scenario(&sc)).expect("calibrates");
+        let (sc, cal) = calibrated(&base, seed);
         let truth = g_seen(&sc, seed);
         let z: Vec<f64> = ekf_core::GYRO_CAL_TERMS
             .iter()
@@ -97,4 +104,80 @@ fn the_ground_calibration_lands_within_3_sigma_of_each_seeds_truth() {
         "{pooled} of {}",
         9 * seeds
     );
+}
+
+/// The 0x187 frame of a calibration's correction, as `host-sim calibrate` writes it,
+/// in hex.
+fn gyro_frame(cal: &gyro_batch::GyroBatch, seq: u16) -> String {
+    let cmd = flight::link::Command::GyroCalibration {
+        terms: cal.correction.map(|x| x as f32),
+    };
+    let mut buf = [0u8; flight::link::MAX_FRAME];
+    let n = flight::link::frame_command(&cmd, seq, &mut buf).expect("fits a frame");
+    buf[..n].iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The `slews` scenario after commissioning: each seed's gyro (the same draw in both
+/// scenarios: same seed, same gyro settings) calibrated on its commissioning
+/// manoeuvre, the 0x187 correction uplinked at t = 0, then the orbit of slews. Against
+/// the same seeds flown with a perfect gyro (no scale or misalignment error) and with
+/// the gyro uncorrected. The figure is the mean over seeds of each axis's RMS.
+#[test]
+fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() {
+    let commissioning = Scenario::built_in("commissioning").expect("built-in");
+    let slews = Scenario::built_in("slews").expect("built-in");
+    let mut perfect = slews.clone();
+    perfect.gyro.scale_factor = 0.0;
+    perfect.gyro.misalignment = 0.0;
+    let seeds = 6u64;
+    let mut rms = [[0.0f64; 3]; 3];
+    for seed in 1..=seeds {
+        let (_, cal) = calibrated(&commissioning, seed);
+        let mut corrected = slews.clone();
+        corrected.ground.telecommands = vec![GroundTelecommand {
+            at_s: 0.0,
+            frame: gyro_frame(&cal, 1),
+        }];
+        corrected.validate().expect("valid");
+        for (k, sc) in [&slews, &corrected, &perfect].into_iter().enumerate() {
+            let opts = RunOptions {
+                seed,
+                log: false,
+                series_every: 0,
+            };
+            let s = run(sc, opts).expect("runs").summary;
+            if k == 1 {
+                assert!(
+                    s.telecommand_verdicts
+                        .iter()
+                        .any(|v| v.apid == flight::link::APID_GYRO_CAL && v.code == 0),
+                    "seed {seed}: verdicts {:?}",
+                    s.telecommand_verdicts
+                );
+            }
+            println!(
+                "seed {seed} {}: RMS {:?}°, NEES {:.2}",
+                ["uncorrected", "corrected", "perfect"][k],
+                s.rms_deg,
+                s.nees_mean
+            );
+            for a in 0..3 {
+                rms[k][a] += s.rms_deg[a] / seeds as f64;
+            }
+        }
+    }
+    println!(
+        "mean RMS over {seeds} seeds, deg: uncorrected {:?}, corrected {:?}, perfect gyro {:?}",
+        rms[0], rms[1], rms[2]
+    );
+    for a in 0..3 {
+        assert!(
+            rms[1][a] <= 1.2 * rms[2][a],
+            "axis {a}: corrected {} against perfect {}",
+            rms[1][a],
+            rms[2][a]
+        );
+        // The correction is what closes the gap: uncorrected, the slews are worse.
+        assert!(rms[0][a] > rms[1][a], "axis {a}: {:?}", rms);
+    }
 }

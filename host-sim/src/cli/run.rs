@@ -29,6 +29,29 @@ pub struct Args {
     /// NSP exchanges, GPS and telecommand bytes, ticks) for `replay --raw`.
     #[arg(long)]
     pub raw_log: bool,
+    /// Send the frames of a telecommands.txt (from `host-sim calibrate`) at T s into
+    /// the run, byte for byte: `--uplink cal/telecommands.txt@0`. Repeatable; the
+    /// verdicts are in summary.json (`telecommand_verdicts`).
+    #[arg(long, value_name = "FILE@T")]
+    pub uplink: Vec<String>,
+}
+
+/// The frames of each `FILE@T`, added to the scenario's ground telecommands.
+fn add_uplinks(mut sc: Scenario, uplinks: &[String]) -> Result<Scenario, String> {
+    for u in uplinks {
+        let (file, at) = u.rsplit_once('@').ok_or_else(|| {
+            format!("--uplink {u}: expected FILE@T (T in s), e.g. telecommands.txt@0")
+        })?;
+        let at_s: f64 = at
+            .parse()
+            .map_err(|_| format!("--uplink {u}: {at:?} is not a time in s"))?;
+        let text = std::fs::read_to_string(file).map_err(|e| format!("--uplink {file}: {e}"))?;
+        let frames = host_sim::scenario::telecommands::parse_file(&text, at_s)
+            .map_err(|e| format!("--uplink {file}: {e}"))?;
+        sc.ground.telecommands.extend(frames);
+    }
+    sc.validate()?;
+    Ok(sc)
 }
 
 pub fn exec(args: Args) -> Result<(), CliError> {
@@ -41,8 +64,9 @@ pub fn exec(args: Args) -> Result<(), CliError> {
         metrics_from,
         plots,
         raw_log,
+        uplink,
     } = args;
-    let sc = match scn.load() {
+    let sc = match scn.load().and_then(|s| add_uplinks(s, &uplink)) {
         Ok(s) => s.with_duration(duration).with_metrics_from(metrics_from),
         Err(e) => return usage_error(&e),
     };

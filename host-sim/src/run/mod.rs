@@ -25,17 +25,32 @@ use crate::noise::{Stream, randn3, rng_for};
 use crate::run::metrics::Accumulator;
 use crate::scenario::Scenario;
 use crate::spacecraft::onboard;
-use crate::spacecraft::{OnHost, Spacecraft};
+use crate::spacecraft::{FilterView, OnHost, Spacecraft};
 use crate::truth::math::{M3, Q, V3, att_error, dcm, qexp, qmul};
 use crate::world::World;
 use pil_protocol::Counts;
 
 use crate::error::SimError;
-use crate::run::record::{EstRow, MeasRow, Mounting, PerSensor, TruthRow};
+use crate::run::record::{EstRow, MeasRow, Mounting, PerSensor, TelecommandVerdict, TruthRow};
 /// The run's options and results, named here beside [`run`] that takes and returns them.
 pub use crate::run::record::{Logs, RunOptions, RunResult, Sample, Series, Summary};
 use crate::scenario::mounting::star_mount;
 use crate::wire::raw_log::Tapped;
+
+/// A verdict as the ground decoded it: (APID, sequence count, code).
+fn verdict(&(apid, seq, code): &(u16, u16, u8)) -> TelecommandVerdict {
+    TelecommandVerdict { apid, seq, code }
+}
+
+/// The filter's gyro correction `N̂` as a matrix, when it applies one.
+fn gyro_correction(view: Option<&FilterView>) -> Option<M3> {
+    let terms = view?.gyro_correction?;
+    let mut n = M3::zeros();
+    for (v, &(r, c)) in terms.iter().zip(ekf_core::GYRO_CAL_TERMS.iter()) {
+        n[(r, c)] = f64::from(*v);
+    }
+    Some(n)
+}
 
 /// Seconds to the board's µs clock.
 fn us(t: f64) -> u64 {
@@ -50,6 +65,8 @@ fn rows(m: &M3) -> [[f64; 3]; 3] {
 enum Uplink {
     SetTime,
     StateVector,
+    /// A frame from `ground.telecommands`, sent byte for byte.
+    Frame(Vec<u8>),
 }
 
 /// The ground's command plan for the scenario, in time order.
@@ -63,6 +80,14 @@ fn uplink_plan(sc: &Scenario) -> Vec<(f64, Uplink)> {
     if let Some(t) = sc.ground.set_time_at_s {
         plan.push((t, Uplink::SetTime));
     }
+    // Checked by the scenario's validation; a frame that no longer decodes is not sent.
+    plan.extend(
+        sc.ground
+            .telecommands
+            .iter()
+            .filter_map(|tc| Some((tc.at_s, Uplink::Frame(tc.bytes().ok()?)))),
+    );
+    // A stable sort: frames due at the same time keep their order.
     plan.sort_by(|a, b| a.0.total_cmp(&b.0));
     plan
 }
@@ -340,6 +365,11 @@ impl Uplinks {
             && *at <= world.t + 1e-9
         {
             let c = match cmd {
+                Uplink::Frame(bytes) => {
+                    craft.uplink(bytes);
+                    self.next += 1;
+                    continue;
+                }
                 Uplink::SetTime => Command::SetTime {
                     gps_s: world.gps_s(),
                     leap_s: sc.gps.leap_s as u8,
@@ -394,7 +424,8 @@ fn log_tick(
     {
         l.modes.push((t, a.mode));
     }
-    log_step(l, inst, world, craft.gyro(), &craft.measurements(), ground);
+    let correction = gyro_correction(craft.filter().as_ref());
+    log_step(l, inst, world, craft, correction.as_ref(), ground);
     if let Some(s) = status {
         l.status.push((t, s));
     }
@@ -421,7 +452,8 @@ impl Tally {
         observer: Option<&mut (dyn Observer + '_)>,
     ) {
         let t = step.t;
-        let bias_eff = inst.filter_bias(world);
+        let view = craft.filter();
+        let bias_eff = inst.filter_bias(world, gyro_correction(view.as_ref()).as_ref());
         let Some(tm) = ground
             .attitude
             .filter(|a| a.flags & 1 == 1 && a.t_us == us(t))
@@ -440,7 +472,6 @@ impl Tally {
         if !(scored || in_series || self.logs.is_some()) {
             return;
         }
-        let view = craft.filter();
         let p = view.map_or([[0.0; 6]; 6], |f| f.p);
         if scored && let Some(o) = observer {
             o.step(&StepView {
@@ -597,6 +628,7 @@ fn summarize(
         telemetry_lost: ground.lost,
         rejected: rejected(ground),
         filter_inits: ground.status.map_or(0, |s| s.counters.inits),
+        telecommand_verdicts: ground.verdicts.iter().map(verdict).collect(),
         wall_s: wall,
         speed_factor: duration_s / wall,
     }
@@ -611,16 +643,17 @@ fn log_step(
     l: &mut Logs,
     inst: &Instruments,
     world: &World,
-    gyro: Option<[f32; 3]>,
-    offered: &[Measurement],
+    craft: &dyn Spacecraft,
+    correction: Option<&M3>,
     g: &Ground,
 ) {
+    let (gyro, offered) = (craft.gyro(), &craft.measurements());
     let t = world.t;
     l.truth.push(TruthRow {
         t,
         q: world.att.q,
         w: world.att.w,
-        bias: inst.filter_bias(world),
+        bias: inst.filter_bias(world, correction),
         r: world.orbit.r,
         eclipse: world.eclipse,
         sun_visible: [inst.sun_visible(world, 0), inst.sun_visible(world, 1)],

@@ -106,10 +106,25 @@ pub struct Summary {
     pub rejected: u64,
     /// Filter (re-)initialisations, from the last status packet.
     pub filter_inits: u32,
+    /// The flight software's verdict on each telecommand, in the order they came down.
+    #[serde(default)]
+    pub telecommand_verdicts: Vec<TelecommandVerdict>,
     /// Wall time of the closed loop, s.
     pub wall_s: f64,
     /// Simulated seconds per wall second.
     pub speed_factor: f64,
+}
+
+/// The flight software's verdict on one telecommand, as its telemetry reported it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TelecommandVerdict {
+    /// The command's APID.
+    pub apid: u16,
+    /// The command's sequence count.
+    pub seq: u16,
+    /// 0 accepted; else why it was refused: 1 truncated, 2 CRC, 3 not a telecommand,
+    /// 4 unknown APID, 5 wrong length, 6 not finite, 7 out of range, 8 framing.
+    pub code: u8,
 }
 
 impl Summary {

@@ -5,6 +5,7 @@
 
 pub mod faults;
 pub mod mounting;
+pub mod telecommands;
 
 use serde::{Deserialize, Serialize};
 
@@ -392,6 +393,10 @@ pub struct GroundConfig {
     pub state_vector_sigma_m: f64,
     /// Error of an uplinked velocity per axis, 1σ, m/s.
     pub state_vector_sigma_m_s: f64,
+    /// Frames sent as they are (a calibration from `host-sim calibrate`; `run
+    /// --uplink FILE@T` adds them): `[[ground.telecommands]]` with `at_s` and `frame`
+    /// (hexadecimal).
+    pub telecommands: Vec<telecommands::GroundTelecommand>,
 }
 
 impl Default for GroundConfig {
@@ -401,6 +406,7 @@ impl Default for GroundConfig {
             state_vector_at_s: Vec::new(),
             state_vector_sigma_m: 100.0,
             state_vector_sigma_m_s: 0.1,
+            telecommands: Vec::new(),
         }
     }
 }
@@ -990,6 +996,7 @@ impl Scenario {
             self.ground.state_vector_sigma_m_s,
             "ground.state_vector_sigma_m_s",
         )?;
+        telecommands::validate(&self.ground.telecommands)?;
         Ok(())
     }
 

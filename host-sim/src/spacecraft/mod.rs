@@ -34,6 +34,11 @@ pub struct FilterView {
     pub q: [f32; 4],
     /// Error-state covariance (attitude about the body axes, bias).
     pub p: [[f32; 6]; 6],
+    /// The gyro correction `N̂` the filter applies to the rates (by
+    /// `ekf_core::GYRO_CAL_TERMS`), when it applies one: its gyro states' estimate, or a
+    /// ground calibration set by telecommand. `None` from the QEMU board, whose
+    /// protocol does not carry it.
+    pub gyro_correction: Option<[f32; 9]>,
 }
 
 /// A spacecraft the loop can fly.
@@ -184,6 +189,7 @@ impl Spacecraft for OnHost<'_> {
             t_us: e.t_us,
             q: e.q_eci_to_body,
             p: f.covariance()?,
+            gyro_correction: f.gyro_calibration().map(|g| g.terms),
         })
     }
 

@@ -748,6 +748,7 @@ impl Spacecraft for Pil {
             t_us: s.t_us,
             q: s.q,
             p: s.p,
+            gyro_correction: None,
         })
     }
 
