@@ -3,6 +3,7 @@
 //! each run's drawn truth.
 
 use host_sim::analysis::gyro_batch::{self, GyroNoise, GyroSample, StarFix};
+use host_sim::analysis::twostep::{self, FieldError, Reading};
 use host_sim::run::{RunOptions, Start, run};
 use host_sim::scenario::mounting::star_mount;
 use host_sim::scenario::telecommands::GroundTelecommand;
@@ -20,7 +21,7 @@ fn g_seen(sc: &Scenario, seed: u64) -> M3 {
 
 /// Fly seed `seed`'s manoeuvre (to its end, scored from 0) and calibrate the gyro from
 /// its record as `host-sim calibrate` does: the scenario flown and the calibration.
-fn calibrated(base: &Scenario, seed: u64) -> (Scenario, gyro_batch::GyroBatch) {
+fn calibrated(base: &Scenario, seed: u64) -> (Scenario, gyro_batch::GyroBatch, Vec<Reading>) {
     let mut sc = base.dispersed(seed).expect("dispersion");
     sc.duration_s = Some(COMMISSIONING_MANOEUVRE.end_s());
     sc.metrics_from_s = 0.0;
@@ -33,8 +34,14 @@ fn calibrated(base: &Scenario, seed: u64) -> (Scenario, gyro_batch::GyroBatch) {
     let logs = result.logs.expect("logs kept");
     let mut gyro = Vec::new();
     let mut stars = Vec::new();
+    let mut mag = Vec::new();
     for r in &logs.meas {
         match r.sensor {
+            "mag" => mag.push(Reading {
+                t: r.t,
+                b: V3::new(r.m[0], r.m[1], r.m[2]),
+                h: V3::from(r.r.expect("a reference")),
+            }),
             "gyro" => gyro.push(GyroSample {
                 t: r.t,
                 rate: V3::new(r.m[0], r.m[1], r.m[2]),
@@ -49,7 +56,30 @@ fn calibrated(base: &Scenario, seed: u64) -> (Scenario, gyro_batch::GyroBatch) {
     stars.sort_by(|a, b| a.t.total_cmp(&b.t));
     let cal =
         gyro_batch::calibrate(&gyro, &stars, &GyroNoise::of_scenario(&sc)).expect("calibrates");
-    (sc, cal)
+    mag.sort_by(|a, b| a.t.total_cmp(&b.t));
+    (sc, cal, mag)
+}
+
+/// TWOSTEP's `(D, b)` for seed `seed`'s readings, as the flight software delivers them:
+/// the unit's drawn `S` and bias through the on-board calibration, which knows all but
+/// `calibration_residual` of them (`spacecraft::onboard::adis_setup`). A corrected reading
+/// is `T (C A B) + M_c r` with `M_c` the on-board matrix, `T = M_c S` and `r` the bias it
+/// missed. With `T = P R` (`P` symmetric positive, `R` a rotation, invisible to a
+/// magnitude like the mounting `C`), TWOSTEP's `(I + D)⁻¹ = P` and `b = P⁻¹ M_c r`.
+fn mag_truth(sc: &Scenario, seed: u64) -> (M3, V3) {
+    let start = Start::new(sc, seed).expect("scenario draws");
+    let (s, bias) = (start.truth.inst.mag_sf, start.truth.inst.mag_bias);
+    let keep = 1.0 - sc.magnetometer.calibration_residual;
+    let m_c = (M3::identity() + (s - M3::identity()) * keep)
+        .try_inverse()
+        .expect("invertible");
+    let t = m_c * s;
+    let eig = (t * t.transpose()).symmetric_eigen();
+    let p = eig.eigenvectors
+        * M3::from_diagonal(&eig.eigenvalues.map(f64::sqrt))
+        * eig.eigenvectors.transpose();
+    let p_inv = p.try_inverse().expect("invertible");
+    (p_inv - M3::identity(), p_inv * m_c * (bias * (1.0 - keep)))
 }
 
 #[test]
@@ -58,8 +88,10 @@ fn the_ground_calibration_lands_within_3_sigma_of_each_seeds_truth() {
     let seeds = 20u64;
     let mut inside = [0usize; 9];
     let mut sigma = [0.0f64; 9];
+    let mut mag_tally = MagTally::default();
     for seed in 1..=seeds {
-        let (sc, cal) = calibrated(&base, seed);
+        let (sc, cal, mag) = calibrated(&base, seed);
+        mag_check(&sc, seed, &mag, &mut mag_tally);
         let truth = g_seen(&sc, seed);
         let z: Vec<f64> = ekf_core::GYRO_CAL_TERMS
             .iter()
@@ -98,12 +130,67 @@ fn the_ground_calibration_lands_within_3_sigma_of_each_seeds_truth() {
             "scale factor {j}: {n} of {seeds}"
         );
     }
+    mag_tally.check(seeds);
     let pooled: usize = inside.iter().sum();
     assert!(
         pooled as f64 >= 0.9 * 9.0 * seeds as f64,
         "{pooled} of {}",
         9 * seeds
     );
+}
+
+/// Magnetometer terms inside 3σ of the truth (bias x, y, z, then `D` by
+/// `twostep::SYM`) and the mean bias 1σ.
+#[derive(Default)]
+struct MagTally {
+    inside: [usize; 9],
+    bias_sigma_t: [f64; 3],
+}
+
+/// Calibrate seed `seed`'s magnetometer readings (TWOSTEP, the scenario's external field
+/// as the reference's correlated error) and count the terms inside 3σ of its truth.
+fn mag_check(sc: &Scenario, seed: u64, mag: &[Reading], tally: &mut MagTally) {
+    let field = FieldError {
+        sigma_t: sc.field.external_sigma_t,
+        tau_s: sc.field.external_tau_s,
+    };
+    let cal = twostep::calibrate_with_field_error(mag, sc.magnetometer.noise_t, field)
+        .expect("calibrates");
+    let (d, b) = mag_truth(sc, seed);
+    let mut z = [0.0; 9];
+    for i in 0..3 {
+        z[i] = (cal.bias_t[i] - b[i]) / cal.bias_sigma_t[i];
+        tally.bias_sigma_t[i] += cal.bias_sigma_t[i];
+    }
+    for (k, &(i, j)) in twostep::SYM.iter().enumerate() {
+        z[3 + k] = (cal.d[(i, j)] - d[(i, j)]) / cal.d_sigma[k];
+    }
+    for (n, zk) in tally.inside.iter_mut().zip(z) {
+        *n += usize::from(zk.abs() <= 3.0);
+    }
+    println!(
+        "seed {seed}: magnetometer errors in σ {:?}, bias 1σ {:.1?} nT",
+        z.map(|x| (x * 10.0).round() / 10.0),
+        cal.bias_sigma_t.map(|x| x * 1e9)
+    );
+}
+
+impl MagTally {
+    /// Each term inside 3σ in 90 % of the seeds, the bias 1σ ≤ 50 nT on average.
+    fn check(&self, seeds: u64) {
+        let sigma = self.bias_sigma_t.map(|s| s / seeds as f64 * 1e9);
+        println!(
+            "magnetometer: inside 3σ per term {:?}; mean bias 1σ {sigma:.1?} nT",
+            self.inside
+        );
+        for (k, n) in self.inside.iter().enumerate() {
+            assert!(
+                *n as f64 >= 0.9 * seeds as f64,
+                "magnetometer term {k}: {n} of {seeds}"
+            );
+        }
+        assert!(sigma.iter().all(|s| *s <= 50.0), "{sigma:?}");
+    }
 }
 
 /// The 0x187 frame of a calibration's correction, as `host-sim calibrate` writes it,
@@ -132,7 +219,7 @@ fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() 
     let seeds = 6u64;
     let mut rms = [[0.0f64; 3]; 3];
     for seed in 1..=seeds {
-        let (_, cal) = calibrated(&commissioning, seed);
+        let (_, cal, _) = calibrated(&commissioning, seed);
         let mut corrected = slews.clone();
         corrected.ground.telecommands = vec![GroundTelecommand {
             at_s: 0.0,

@@ -16,10 +16,17 @@ pub struct Args {
     /// A run folder (its measurements.csv: the `mag` rows, readings in body axes and
     /// the on-board reference field, T).
     pub run_dir: PathBuf,
-    /// The readings' white noise per axis, T (ADIS16405: 1.25e-7), with any error of
-    /// the on-board field model added in quadrature.
+    /// The readings' white noise per axis, T (ADIS16405: 1.25e-7).
     #[arg(long, default_value_t = 1.25e-7)]
     pub noise_t: f64,
+    /// The on-board reference field's error per inertial axis, 1σ, T: what its model
+    /// leaves out (the external field: 6e-8 in `realistic`), correlated over
+    /// `--field-error-tau-s`. It is in the 1σ, not the weights (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub field_error_t: f64,
+    /// That error's correlation time, s.
+    #[arg(long, default_value_t = 1800.0)]
+    pub field_error_tau_s: f64,
     /// The calibration the readings already went through, `corrected = M (raw − b)`:
     /// M row-major, nine numbers [default: the identity].
     #[arg(long, value_delimiter = ',', num_args = 9)]
@@ -66,6 +73,16 @@ pub fn exec(args: Args) -> Result<(), CliError> {
         return usage_error(format!(
             "--noise-t must be a positive figure in T, got {}",
             args.noise_t
+        ));
+    }
+    if !(args.field_error_t >= 0.0
+        && args.field_error_t.is_finite()
+        && args.field_error_tau_s > 0.0
+        && args.field_error_tau_s.is_finite())
+    {
+        return usage_error(format!(
+            "--field-error-t must be ≥ 0 T and --field-error-tau-s > 0 s, got {} and {}",
+            args.field_error_t, args.field_error_tau_s
         ));
     }
     let gyro_noise = match gyro_noise(&args) {
@@ -162,7 +179,7 @@ fn gyro_noise(args: &Args) -> Result<GyroNoise, String> {
 
 /// The magnetometer's calibration.toml section and telecommand, if it has readings.
 fn mag_part(args: &Args, rows: &Rows) -> Result<Option<(String, String)>, String> {
-    if rows.mag_b.is_empty() {
+    if rows.mag.is_empty() {
         return Ok(None);
     }
     let m0 = args
@@ -173,9 +190,12 @@ fn mag_part(args: &Args, rows: &Rows) -> Result<Option<(String, String)>, String
         .current_bias_t
         .as_ref()
         .map_or(V3::zeros(), |v| V3::from_row_slice(v));
-    let (b, h) = (&rows.mag_b, &rows.mag_h);
-    let cal = twostep::calibrate(b, h, args.noise_t)
-        .map_err(|e| format!("calibrate: {} magnetometer readings: {e}", b.len()))?;
+    let field = twostep::FieldError {
+        sigma_t: args.field_error_t,
+        tau_s: args.field_error_tau_s,
+    };
+    let cal = twostep::calibrate_with_field_error(&rows.mag, args.noise_t, field)
+        .map_err(|e| format!("calibrate: {} magnetometer readings: {e}", rows.mag.len()))?;
     print!("{}", table(&cal));
     let (m, bp) = cal
         .correction()
@@ -241,13 +261,12 @@ fn checked_frame(cmd: &flight::link::Command, seq: u16, what: &str) -> Result<St
 /// What calibrate reads from measurements.csv.
 #[derive(Default)]
 struct Rows {
-    mag_b: Vec<V3>,
-    mag_h: Vec<f64>,
+    mag: Vec<twostep::Reading>,
     gyro: Vec<GyroSample>,
     stars: Vec<StarFix>,
 }
 
-/// The `mag` rows (readings m1..m3 and the reference field's magnitude |r1..r3|), the
+/// The `mag` rows (readings m1..m3, the reference field r1..r3 in inertial axes), the
 /// `gyro` rows (rates m1..m3) and the `star` rows (quaternion m1..m4, scalar last).
 fn read_rows(path: &std::path::Path) -> Result<Rows, String> {
     let mut rd = host_sim::table::open(path)?;
@@ -267,8 +286,11 @@ fn read_rows(path: &std::path::Path) -> Result<Rows, String> {
         };
         match rec.get(1) {
             Some("mag") => {
-                rows.mag_b.push(V3::new(f(2)?, f(3)?, f(4)?));
-                rows.mag_h.push(V3::new(f(6)?, f(7)?, f(8)?).norm());
+                rows.mag.push(twostep::Reading {
+                    t: f(0)?,
+                    b: V3::new(f(2)?, f(3)?, f(4)?),
+                    h: V3::new(f(6)?, f(7)?, f(8)?),
+                });
             }
             Some("gyro") => rows.gyro.push(GyroSample {
                 t: f(0)?,
@@ -284,6 +306,7 @@ fn read_rows(path: &std::path::Path) -> Result<Rows, String> {
     // Fixes arrive late and in tag order; the estimator wants both in time order.
     rows.stars.sort_by(|a, b| a.t.total_cmp(&b.t));
     rows.gyro.sort_by(|a, b| a.t.total_cmp(&b.t));
+    rows.mag.sort_by(|a, b| a.t.total_cmp(&b.t));
     Ok(rows)
 }
 
