@@ -69,8 +69,8 @@ pub use config::{
 };
 pub use error::{ConfigError, FilterError};
 pub use filter::{
-    GYRO_CAL_TERMS, GYRO_CORRECTION_LIMITS, GyroCalibration, HISTORY_LEN, Mekf,
-    gyro_correction_in_range, layout,
+    GYRO_CAL_TERMS, GYRO_CORRECTION_LIMITS, GyroCalibration, HISTORY_LEN, Mekf, RATE_SMOOTHING_S,
+    RATE_THRESHOLD_SIGMAS, gyro_correction_in_range, layout,
 };
 pub use quat::Quat;
 pub use types::{

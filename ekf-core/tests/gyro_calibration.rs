@@ -270,7 +270,17 @@ fn slews_without_the_tracker_teach_a_scale_factor_only_to_the_random_walk_over_t
         }
     }
     let c = f.gyro_calibration().unwrap();
-    println!("after six slews: 1σ {:?}", c.sigma);
+    println!("after six slews: 1σ {:?}, terms {:?}", c.sigma, c.terms);
+    // Each scale factor within 3σ of the truth.
+    let truth = true_terms();
+    for j in 0..3 {
+        let e = f64::from(c.terms[j]) - truth[j];
+        assert!(
+            e.abs() < 3.0 * f64::from(c.sigma[j]),
+            "term {j}: error {e}, 1σ {}",
+            c.sigma[j]
+        );
+    }
     let one_slew = 0.028f64.to_radians() * 45f64.sqrt() / 90f64.to_radians();
     for s in &c.sigma[..3] {
         let ratio = f64::from(*s) / (one_slew / 2f64.sqrt());
@@ -284,4 +294,42 @@ fn slews_without_the_tracker_teach_a_scale_factor_only_to_the_random_walk_over_t
         "{:?}",
         c.sigma
     );
+}
+
+#[test]
+fn at_rest_the_gyro_noise_does_not_move_the_terms() {
+    // Ten minutes at rest with the tracker at 1 Hz: nothing turns, so nothing can be
+    // learnt about N, and the terms must stay at their prior. Built from the noisy
+    // rate itself, U(ω̂) correlates with the noise the attitude error integrates, and
+    // the three scale factors drifted by +0.006 (their prior 1σ) in 200 s.
+    let tc = TruthConfig {
+        omega: |_| V3::zeros(),
+        gyro_sf: gyro_matrix(),
+        ..truth::thesis_like(21)
+    };
+    let mut truth = Truth::new(tc.clone(), 21);
+    let mut f = Mekf::new(config(false)).unwrap();
+    let s0 = truth.step();
+    f.init(q32(&s0.star), v32(&tc.bias0), us(s0.t)).unwrap();
+    for k in 1..(600 * 20) {
+        let s = truth.step();
+        f.propagate(v32(&s.gyro), us(s.t)).unwrap();
+        if k % 20 == 0 {
+            let star = Measurement::Star(StarMeasurement {
+                q_eci_to_tracker: q32(&s.star),
+                t_us: us(s.t),
+            });
+            f.update(&[star]).unwrap();
+        }
+    }
+    let c = f.gyro_calibration().unwrap();
+    for j in 0..9 {
+        let prior = if j < 3 { 0.01 } else { 0.0006 };
+        assert!(
+            c.terms[j].abs() < 0.01 * prior && c.sigma[j] > 0.99 * prior,
+            "term {j}: {} (1σ {})",
+            c.terms[j],
+            c.sigma[j]
+        );
+    }
 }

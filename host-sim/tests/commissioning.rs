@@ -7,7 +7,7 @@ use host_sim::analysis::twostep::{self, FieldError, Reading};
 use host_sim::run::{RunOptions, Start, run};
 use host_sim::scenario::mounting::star_mount;
 use host_sim::scenario::telecommands::GroundTelecommand;
-use host_sim::scenario::{COMMISSIONING_MANOEUVRE, Scenario};
+use host_sim::scenario::{COMMISSIONING_MANOEUVRE, GyroCalMode, Scenario};
 use host_sim::truth::math::{M3, Q, V3};
 
 /// The gyro `G` as the fixes see it. The fixes are in the body frame of the configured
@@ -207,8 +207,9 @@ fn gyro_frame(cal: &gyro_batch::GyroBatch, seq: u16) -> String {
 /// The `slews` scenario after commissioning: each seed's gyro (the same draw in both
 /// scenarios: same seed, same gyro settings) calibrated on its commissioning
 /// manoeuvre, the 0x187 correction uplinked at t = 0, then the orbit of slews. Against
-/// the same seeds flown with a perfect gyro (no scale or misalignment error) and with
-/// the gyro uncorrected. The figure is the mean over seeds of each axis's RMS.
+/// the same seeds flown with a perfect gyro (no scale or misalignment error), with the
+/// gyro uncorrected, and with the filter's gyro states estimating `N` in flight. The
+/// figure is the mean over seeds of each axis's RMS.
 #[test]
 fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() {
     let commissioning = Scenario::built_in("commissioning").expect("built-in");
@@ -216,8 +217,10 @@ fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() 
     let mut perfect = slews.clone();
     perfect.gyro.scale_factor = 0.0;
     perfect.gyro.misalignment = 0.0;
+    let mut in_flight = slews.clone();
+    in_flight.filter.gyro_calibration = GyroCalMode::Estimate;
     let seeds = 6u64;
-    let mut rms = [[0.0f64; 3]; 3];
+    let mut rms = [[0.0f64; 3]; 4];
     for seed in 1..=seeds {
         let (_, cal, _) = calibrated(&commissioning, seed);
         let mut corrected = slews.clone();
@@ -226,7 +229,10 @@ fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() 
             frame: gyro_frame(&cal, 1),
         }];
         corrected.validate().expect("valid");
-        for (k, sc) in [&slews, &corrected, &perfect].into_iter().enumerate() {
+        for (k, sc) in [&slews, &corrected, &perfect, &in_flight]
+            .into_iter()
+            .enumerate()
+        {
             let opts = RunOptions {
                 seed,
                 log: false,
@@ -244,7 +250,7 @@ fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() 
             }
             println!(
                 "seed {seed} {}: RMS {:?}°, NEES {:.2}",
-                ["uncorrected", "corrected", "perfect"][k],
+                ["uncorrected", "corrected", "perfect", "gyro states on"][k],
                 s.rms_deg,
                 s.nees_mean
             );
@@ -254,8 +260,9 @@ fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() 
         }
     }
     println!(
-        "mean RMS over {seeds} seeds, deg: uncorrected {:?}, corrected {:?}, perfect gyro {:?}",
-        rms[0], rms[1], rms[2]
+        "mean RMS over {seeds} seeds, deg: uncorrected {:?}, corrected {:?}, perfect gyro {:?}, \
+         gyro states on {:?}",
+        rms[0], rms[1], rms[2], rms[3]
     );
     for a in 0..3 {
         assert!(
@@ -266,5 +273,12 @@ fn slews_after_the_commissioning_calibration_fly_within_1_2_of_a_perfect_gyro() 
         );
         // The correction is what closes the gap: uncorrected, the slews are worse.
         assert!(rms[0][a] > rms[1][a], "axis {a}: {:?}", rms);
+        // So do the filter's own gyro states, learning N over the slews in flight.
+        assert!(
+            rms[3][a] <= 1.2 * rms[2][a],
+            "axis {a}: gyro states on {} against perfect {}",
+            rms[3][a],
+            rms[2][a]
+        );
     }
 }

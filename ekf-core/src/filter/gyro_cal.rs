@@ -65,7 +65,18 @@ pub(super) struct GyroCal {
     xc: [[[f32; 9]; 2]; MAX_CORRELATED],
     /// The correction accumulated over a measurement set.
     dn: [f32; 9],
+    /// The corrected rate through a first-order low-pass of time constant
+    /// [`RATE_SMOOTHING_S`], rad/s: what decides which rate components `U` takes.
+    w_smooth: Vec3,
 }
+
+/// Time constant of the low-pass that decides which rate components the Jacobian
+/// `U(ω̂)` takes, s (docs/filter.md, "The gyro noise in `U`").
+pub const RATE_SMOOTHING_S: f32 = 1.0;
+
+/// A rate component enters `U(ω̂)` only while its low-passed value is above this many
+/// times that low-pass's own noise, `σ_v / √(2τ)`.
+pub const RATE_THRESHOLD_SIGMAS: f32 = 5.0;
 
 /// A measurement's rows as the kernels see them: the star tracker's `[I, H_β]`, or a
 /// vector sensor's two rows `[h_j, hb_j]`.
@@ -123,6 +134,7 @@ impl GyroCal {
             pnn: nalgebra::SMatrix::zeros(),
             xc: [[[0.0; 9]; 2]; MAX_CORRELATED],
             dn: [0.0; 9],
+            w_smooth: Vec3::zeros(),
         };
         c.reset_cov();
         c
@@ -160,6 +172,25 @@ impl GyroCal {
             m[(r, c)] = *v;
         }
         m
+    }
+
+    /// The rate `U` is built from: the corrected rate `w`, each component whose
+    /// low-passed value is within [`RATE_THRESHOLD_SIGMAS`] of that low-pass's noise
+    /// (`arw` the gyro's angle random walk, rad/√s) set to zero. With `U(ω̂)` built
+    /// from the gyro's noise, the noise the attitude error integrates is correlated
+    /// with the Jacobian that couples it to `N`, and the scale terms drift at rest
+    /// (docs/filter.md, "The gyro noise in `U`").
+    pub(super) fn jacobian_rate(&mut self, w: &Vec3, dt: f32, arw: f32) -> Vec3 {
+        let a = dt / (RATE_SMOOTHING_S + dt);
+        self.w_smooth += (w - self.w_smooth) * a;
+        let limit = RATE_THRESHOLD_SIGMAS * arw / sqrt(2.0 * RATE_SMOOTHING_S);
+        Vec3::from_fn(|i, _| {
+            if libm::fabsf(self.w_smooth[i]) > limit {
+                w[i]
+            } else {
+                0.0
+            }
+        })
     }
 
     /// The corrected rate `(I − N̂) w` (w itself when there is nothing to correct).

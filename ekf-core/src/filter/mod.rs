@@ -31,7 +31,8 @@ mod vector;
 
 use consider::decay;
 pub use gyro_cal::{
-    GYRO_CAL_TERMS, GYRO_CORRECTION_LIMITS, GyroCalibration, gyro_correction_in_range,
+    GYRO_CAL_TERMS, GYRO_CORRECTION_LIMITS, GyroCalibration, RATE_SMOOTHING_S,
+    RATE_THRESHOLD_SIGMAS, gyro_correction_in_range,
 };
 use gyro_cal::{GyroCal, Rows};
 use late::{window_noise, with_window};

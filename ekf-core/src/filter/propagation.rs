@@ -77,8 +77,9 @@ impl<const H: usize> Mekf<H> {
             }
         }
         if self.cal.on() {
+            let w_u = self.cal.jacobian_rate(&omega, dt, g.arw_rad_sqrt_s);
             self.cal
-                .propagate((&mut st.p, &mut st.x), &self.corr, (&f, &omega, dt));
+                .propagate((&mut st.p, &mut st.x), &self.corr, (&f, &w_u, dt));
         }
         let held = ceiling(
             &mut st.p,

@@ -11,7 +11,9 @@
 //! With `ekf_core::GyroCalibrationConfig` (and `N` = [`N_CAL`]) nine more states
 //! follow at [`CAL`]: the terms of `N` in `ω̂ = (I − N̂)(ω̃ − β̂)`, random constants.
 //! The body-frame rate error is `δω = −δβ − U(ω̂) δn`, so their transition block is
-//! `Φ_αn = Φ_αβ U(ω̂)` (the same integral as the bias's, with `U` held over the step);
+//! `Φ_αn = Φ_αβ U(ω̂)` (the same integral as the bias's, with `U` held over the step;
+//! `U` built from the components of `ω̂` whose low-pass stands above its noise, as the
+//! filter does);
 //! no measurement sees them directly.
 
 use super::{M3, Q64, V3, dcm, skew};
@@ -49,6 +51,8 @@ pub struct RefMekf<const N: usize = N6> {
     pub consider: Vec<(u8, f64, f64)>,
     pub arw: f64,
     pub rrw: f64,
+    /// The low-passed corrected rate that decides which components `U` takes.
+    pub w_smooth: V3,
     pub star_sigma: f64,
     /// χ² gates: 3 dof (star tracker), 2 dof (vector sensors).
     pub gate3: f64,
@@ -103,6 +107,7 @@ impl<const N: usize> RefMekf<N> {
             consider,
             arw: cfg.gyro.arw_rad_sqrt_s as f64,
             rrw: cfg.gyro.rrw_rad_s_sqrt_s as f64,
+            w_smooth: V3::zeros(),
             star_sigma: cfg.star.sigma_rad[0] as f64,
             gate3: ekf_core::chi2_quantile(3, cfg.gate_probability as f64),
             gate2: ekf_core::chi2_quantile(2, cfg.gate_probability as f64),
@@ -139,9 +144,20 @@ impl<const N: usize> RefMekf<N> {
         phi.fixed_view_mut::<3, 3>(0, 0).copy_from(&phi11);
         phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&phi12);
         if N == N_CAL {
-            // Φ_αn = Φ_αβ U(ω̂): column j is Φ_αβ e_r ω_c.
+            // Φ_αn = Φ_αβ U(ω_u): column j is Φ_αβ e_r ω_u,c, where ω_u keeps the
+            // components of ω̂ whose low-pass stands above its own noise.
+            let tau = f64::from(ekf_core::RATE_SMOOTHING_S);
+            self.w_smooth += (w - self.w_smooth) * (dt / (tau + dt));
+            let limit = f64::from(ekf_core::RATE_THRESHOLD_SIGMAS) * self.arw / (2.0 * tau).sqrt();
+            let w_u = V3::from_fn(|i, _| {
+                if self.w_smooth[i].abs() > limit {
+                    w[i]
+                } else {
+                    0.0
+                }
+            });
             for (j, &(r, c)) in ekf_core::GYRO_CAL_TERMS.iter().enumerate() {
-                let col = phi12.column(r) * w[c];
+                let col = phi12.column(r) * w_u[c];
                 phi.fixed_view_mut::<3, 1>(0, CAL + j).copy_from(&col);
             }
         }

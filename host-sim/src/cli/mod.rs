@@ -39,7 +39,8 @@ pub(crate) struct ScenarioArgs {
     /// Built-in scenario: thesis-1 (star tracker), thesis-2 (+ sun sensors),
     /// thesis-3 (sun sensors + magnetometer), thesis-4 (all), realistic (every
     /// imperfection of host-sim/README.md), slews (thesis-4 with 90° slews every
-    /// 10 min and a rate-limited tracker); `host-sim scenarios` describes each.
+    /// 10 min and a rate-limited tracker), commissioning (realistic with a
+    /// gyro-calibration manoeuvre, for `calibrate`); `host-sim scenarios` describes each.
     #[arg(long, default_value = "thesis-4", conflicts_with = "config")]
     scenario: String,
     /// Scenario TOML file (any key of `template`; see host-sim/README.md).

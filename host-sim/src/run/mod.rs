@@ -221,6 +221,9 @@ pub struct StepView<'a> {
     pub q: [f32; 4],
     /// The filter's covariance after the tick.
     pub p: &'a [[f32; 6]; 6],
+    /// The gyro correction `N̂` the filter applies (by `ekf_core::GYRO_CAL_TERMS`):
+    /// its gyro states' estimate, or a ground calibration; `None` without one.
+    pub gyro_correction: Option<[f32; 9]>,
     /// What the ground has decoded so far.
     pub ground: &'a Ground,
 }
@@ -479,6 +482,7 @@ impl Tally {
                 err,
                 q: view.map_or([f32::NAN; 4], |f| f.q),
                 p: &p,
+                gyro_correction: view.and_then(|f| f.gyro_correction),
                 ground,
             });
         }
