@@ -86,6 +86,10 @@ pub fn fuzz(budget: Budget, only: Option<&str>) -> Result<(), String> {
             let out = Command::new("cargo")
                 .current_dir(&dir)
                 .args(["+nightly", "fuzz", "run", "-O", t])
+                // One target directory for the three fuzz workspaces: the flight
+                // crate's targets reuse the ekf-core and sensor-drivers builds.
+                .arg("--target-dir")
+                .arg(crate::root().join("target/fuzz"))
                 .arg(&corpus)
                 .args(["--", &flag, "-print_final_stats=1"])
                 .output()
