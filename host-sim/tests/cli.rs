@@ -390,6 +390,7 @@ fn calibrate_fits_a_run_and_writes_the_telecommand_the_flight_software_takes() {
         "--force",
     ]);
     assert!(ok, "{text}");
+    assert!(text.contains("refused, code 2"), "{text}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(up.join("summary.json")).unwrap()).unwrap();
     let verdicts: Vec<(u64, u64)> = summary["telecommand_verdicts"]

@@ -34,10 +34,32 @@ pub(super) fn print_table(s: &Summary) {
         s.mode_transitions,
         s.mode_transitions_scored
     );
+    print_verdicts(s);
     println!(
         "wall {:.2} s, speed factor {:.0}× real time",
         s.wall_s, s.speed_factor
     );
+}
+
+/// One line for the telecommands' verdicts, and one per refused command.
+fn print_verdicts(s: &Summary) {
+    let v = &s.telecommand_verdicts;
+    if v.is_empty() {
+        return;
+    }
+    let refused: Vec<_> = v.iter().filter(|x| x.code != 0).collect();
+    println!(
+        "telecommands: {} verdicts, {} accepted, {} refused",
+        v.len(),
+        v.len() - refused.len(),
+        refused.len()
+    );
+    for r in refused {
+        println!(
+            "  APID {:#05x} sequence {} refused, code {} (flight/README.md, verdict codes)",
+            r.apid, r.seq, r.code
+        );
+    }
 }
 
 /// The per-axis error table and the consistency line.
