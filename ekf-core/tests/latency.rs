@@ -266,3 +266,73 @@ fn a_late_star_over_a_100_hz_gyro_is_fused_and_each_refusal_has_its_own_name() {
     let s = f.update(&[star_at(1_300_000)]).unwrap().statuses()[0];
     assert!(s.is_fused(), "{s:?}");
 }
+
+/// Mean attitude NEES over `runs` runs of 300 s (after 100 s), with star solutions
+/// 0.2 s late at 1 Hz and a correctly modelled magnetometer of `mag_sigma_deg` per
+/// axis fused at every 20 Hz step, and over the steps just after each star fusion
+/// alone.
+fn late_star_with_a_vector_sensor(runs: u64, mag_sigma_deg: f64) -> (f64, f64) {
+    let mag_sigma = mag_sigma_deg.to_radians();
+    let (mut all, mut n_all, mut after, mut n_after) = (0.0, 0usize, 0.0, 0usize);
+    for seed in 0..runs {
+        let tc = TruthConfig {
+            mag_sigma,
+            ..truth::thesis_like(300 + seed)
+        };
+        let mut truth = Truth::new(tc.clone(), 300 + seed);
+        let mut cfg = FilterConfig::thesis_default();
+        cfg.vector_sensors = [None; ekf_core::MAX_VECTOR_SENSORS];
+        cfg.vector_sensors[2] = Some(ekf_core::VectorSensorConfig::body_aligned(mag_sigma as f32));
+        let mut f = common::start_from_p0(&mut truth, cfg, 1e-3, 1e-4);
+        let mut stars = LateStars::new(20, 4);
+        for k in 1..=6000 {
+            let s = truth.step();
+            f.propagate(v32(&s.gyro), us(s.t)).unwrap();
+            let mut set = vec![Measurement::Vector(s.mag_measurement())];
+            let star = stars.step(k, &s);
+            set.extend(star.iter().map(|m| Measurement::Star(*m)));
+            f.update(&set).unwrap();
+            if s.t > 100.0 {
+                let e = f.estimate().unwrap();
+                let p = f.covariance().unwrap();
+                let pa = common::M3::from_fn(|i, j| f64::from(p[i][j]));
+                let err = att_error(&s.q, &q64(e.q_eci_to_body));
+                let nees = (err.transpose() * pa.try_inverse().unwrap() * err)[(0, 0)];
+                all += nees;
+                n_all += 1;
+                if !star.is_empty() {
+                    after += nees;
+                    n_after += 1;
+                }
+            }
+        }
+    }
+    (all / n_all as f64, after / n_after as f64)
+}
+
+#[test]
+fn a_weak_sensor_fused_inside_the_window_keeps_a_late_star_consistent() {
+    // The magnetometer's fusions at every step barely change P, so the gyro noise of
+    // the star's 0.2 s window is still in it: the late fusion must not be taken as
+    // a measurement of the current attitude. 20 runs × 4 000 steps: the mean of
+    // correlated NEES samples, so a band wider than χ²'s (3 ± 0.5).
+    let (all, after) = late_star_with_a_vector_sensor(20, 2.0);
+    println!("attitude NEES: every step {all:.3}, just after a star fusion {after:.3}");
+    assert!((2.5..3.5).contains(&all), "mean NEES {all}");
+    assert!((2.5..3.5).contains(&after), "NEES after a fusion {after}");
+}
+
+#[test]
+fn strong_fusions_inside_the_window_carry_its_noise() {
+    // 0.05° and 0.01° per axis against the star's 23″: every magnetometer fusion
+    // takes a share of the window's noise out of P, which the late star must see.
+    for deg in [0.01, 0.05] {
+        let (all, after) = late_star_with_a_vector_sensor(20, deg);
+        println!("{deg}° sensor: attitude NEES every step {all:.3}, after a star {after:.3}");
+        assert!((2.5..3.5).contains(&all), "{deg}°: mean NEES {all}");
+        assert!(
+            (2.5..3.5).contains(&after),
+            "{deg}°: NEES after a fusion {after}"
+        );
+    }
+}

@@ -35,7 +35,7 @@ pub use gyro_cal::{
     RATE_THRESHOLD_SIGMAS, gyro_correction_in_range,
 };
 use gyro_cal::{GyroCal, Rows};
-use late::{window_noise, with_window};
+use late::{StrongFusions, window_noise, with_window};
 use recovery::{
     ceiling, condition, cov_finite, cov_positive_definite, initial_cov, recover, reset,
 };
@@ -164,8 +164,8 @@ struct State {
     last_gyro: Vec3,
     /// Tags within this many µs of the clock count as on time (a quarter step).
     tol_us: u64,
-    /// Time of the last fusion, initialisation, covariance reset or ceiling: the
-    /// process noise since then is certainly contained in P.
+    /// Time of the last initialisation, covariance reset or ceiling: a late window
+    /// counts the process noise from then at the earliest.
     t_settled_us: u64,
 }
 
@@ -177,6 +177,7 @@ struct Window {
     /// `W = ∫ A(q̂(τ))ᵀ dτ` over the window, s.
     w: Mat3,
     age_s: f32,
+    age_us: u64,
 }
 
 /// A multiplicative quaternion extended Kalman filter (MEKF) for attitude and gyro
@@ -217,6 +218,8 @@ pub struct Mekf<const H: usize = HISTORY_LEN> {
     /// The gyro-calibration states (inert when not configured); kept across
     /// re-initialisations.
     cal: GyroCal,
+    /// The last strong fusions, for a late window's noise; restarted with the state.
+    fusions: StrongFusions,
 }
 
 impl Mekf<HISTORY_LEN> {
@@ -263,6 +266,7 @@ impl<const H: usize> Mekf<H> {
             report: UpdateReport::default(),
             tangent_axis: [u8::MAX; crate::config::MAX_VECTOR_SENSORS],
             cal: GyroCal::new(&cfg),
+            fusions: StrongFusions::new(),
         })
     }
 
@@ -387,6 +391,7 @@ impl<const H: usize> Mekf<H> {
             tol_us: 0,
             t_settled_us: t_us,
         });
+        self.fusions = StrongFusions::new();
         self.history.clear();
         self.health.trace_p = trace(&p);
         self.health.reinit_requested = false;

@@ -65,10 +65,13 @@ impl<const H: usize> Mekf<H> {
         let n = self.corr.n;
         let rows = Rows::Star(hb.as_ref());
         let out = fuse(
-            (st, &mut self.cal),
+            (st, &mut self.cal, &mut self.fusions),
             (&self.cfg, win.as_ref(), rows, n),
             dx,
-            |p, x, g| star_kernel(p, (x, n, g), hb.as_ref(), &r, &innov, gate),
+            |p, x, g, e| {
+                let r = e.map_or(r, |e| r + e);
+                star_kernel(p, (x, n, g), hb.as_ref(), &r, &innov, gate)
+            },
         )?;
         Ok(FusionStatus {
             sensor: SensorId::Star,

@@ -213,6 +213,53 @@ impl KernelOut {
     }
 }
 
+/// Keep a strong fusion for the late windows ([`StrongFusions`]).
+#[inline(never)]
+fn track_fusion(
+    (st, fusions): (&mut State, &mut StrongFusions),
+    cfg: &FilterConfig,
+    before: &Mat3,
+) {
+    if StrongFusions::is_strong(before, &st.p.a) {
+        let horizon_us = (cfg.max_latency_s * 1e6) as u64;
+        if let Some(t) = fusions.record(st.t_us, (before, &st.p.a), horizon_us) {
+            st.t_settled_us = st.t_settled_us.max(t);
+        }
+    }
+}
+
+/// The kernel on P, or on `P − D` for a late measurement ([`with_window`]), and the
+/// gyro-calibration states' share of the fusion.
+#[inline(always)]
+fn run_kernel(
+    (st, cal): (&mut State, &mut GyroCal),
+    (q_w, e): (Option<&Cov>, Option<&Mat3>),
+    (rows, n_corr): (Rows<'_>, usize),
+    kernel: impl FnOnce(
+        &mut Cov,
+        &mut Consider,
+        Option<&mut Option<Gain>>,
+        Option<&Mat3>,
+    ) -> Result<KernelOut, FilterError>,
+) -> Result<KernelOut, FilterError> {
+    // With gyro-calibration states, `P Hᵀ` of the covariance the kernel updates, and
+    // its gain.
+    if cal.on() {
+        let mut pht = None;
+        let mut gain = None;
+        let out = with_window(&mut st.p, &mut st.x, q_w, |p, x| {
+            pht = Some(GyroCal::pht(p, x, n_corr, &rows));
+            kernel(p, x, Some(&mut gain), e)
+        })?;
+        if let (Some(pht), Some(g)) = (&pht, &gain) {
+            cal.fused((&rows, n_corr), pht, &g.s_inv, &g.w);
+        }
+        Ok(out)
+    } else {
+        with_window(&mut st.p, &mut st.x, q_w, |p, x| kernel(p, x, None, e))
+    }
+}
+
 /// One fusion on the state: the kernel on P (or, for a late measurement, on `P − Q_w`,
 /// [`with_window`]); when it fused, the correction is added to the set's `dx`, the
 /// settle time moves to now, and a late fusion — whose change of coordinates can lose
@@ -221,36 +268,40 @@ impl KernelOut {
 /// the recovery path). Inlined into both callers, as the code it replaced was.
 #[inline(always)]
 pub(super) fn fuse(
-    (st, cal): (&mut State, &mut GyroCal),
+    (st, cal, fusions): (&mut State, &mut GyroCal, &mut StrongFusions),
     (cfg, win, rows, n_corr): (&FilterConfig, Option<&Window>, Rows<'_>, usize),
     dx: &mut [f32; 6],
     kernel: impl FnOnce(
         &mut Cov,
         &mut Consider,
         Option<&mut Option<Gain>>,
+        Option<&Mat3>,
     ) -> Result<KernelOut, FilterError>,
 ) -> Result<KernelOut, FilterError> {
-    let q_w = win.map(|w| window_noise(w, cfg, st));
-    // With gyro-calibration states, `P Hᵀ` of the covariance the kernel updates, and
-    // its gain.
-    let out = if cal.on() {
-        let mut pht = None;
-        let mut gain = None;
-        let out = with_window(&mut st.p, &mut st.x, q_w.as_ref(), |p, x| {
-            pht = Some(GyroCal::pht(p, x, n_corr, &rows));
-            kernel(p, x, Some(&mut gain))
-        })?;
-        if let (Some(pht), Some(g)) = (&pht, &gain) {
-            cal.fused((&rows, n_corr), pht, &g.s_inv, &g.w);
+    // `P_αα` before, kept only once a late measurement has been seen.
+    let before = fusions.tracking().then_some(st.p.a);
+    let out = match win {
+        None => run_kernel((st, cal), (None, None), (rows, n_corr), kernel)?,
+        Some(w) => {
+            let noise = window_noise(w, cfg, st, fusions);
+            run_kernel(
+                (st, cal),
+                (Some(&noise.d), noise.e.as_ref()),
+                (rows, n_corr),
+                kernel,
+            )?
         }
-        out
-    } else {
-        with_window(&mut st.p, &mut st.x, q_w.as_ref(), |p, x| {
-            kernel(p, x, None)
-        })?
     };
     if let Some(corr) = out.correction {
-        st.t_settled_us = st.t_us;
+        match &before {
+            Some(before) => track_fusion((st, fusions), cfg, before),
+            None => {
+                st.t_settled_us = st.t_us;
+                if win.is_some() {
+                    fusions.start_tracking();
+                }
+            }
+        }
         if win.is_some() && !cov_positive_definite(&st.p) {
             return Err(FilterError::Numerical);
         }

@@ -107,16 +107,16 @@ impl<const H: usize> Mekf<H> {
         let n = self.corr.n;
         let rows = Rows::Vector(&h, hb.as_ref(), own.as_ref());
         let out = fuse(
-            (st, &mut self.cal),
+            (st, &mut self.cal, &mut self.fusions),
             (&self.cfg, win.as_ref(), rows, n),
             dx,
-            |p, x, g| {
+            |p, x, g, e| {
                 vector_kernel(
                     p,
                     (x, n, own.as_ref(), g),
                     &h,
                     hb.as_ref(),
-                    r_var,
+                    late_noise(r_var, &h, e),
                     &innov,
                     gate,
                 )
@@ -140,6 +140,20 @@ impl<const H: usize> Mekf<H> {
             age_s: win.as_ref().map_or(0.0, |w| w.age_s),
             tangent_axis: k as u8,
         })
+    }
+}
+
+/// A late vector measurement's noise with its window's `E` (ECI axes,
+/// [`super::late::WindowNoise`]): `S` gains `H_α E H_αᵀ`, taken as the mean of its two
+/// diagonal terms on both (the rows are orthogonal and of one length, and `E` is close
+/// to a multiple of I), so that `R` stays isotropic in the tangent plane.
+fn late_noise(r: TangentNoise, h: &[Vec3; 2], e: Option<&Mat3>) -> TangentNoise {
+    match e {
+        Some(e) => TangentNoise {
+            white: r.white + 0.5 * (h[0].dot(&(e * h[0])) + h[1].dot(&(e * h[1]))),
+            lin: r.lin,
+        },
+        None => r,
     }
 }
 
