@@ -96,3 +96,28 @@ impl Ground {
         }
     }
 }
+
+/// Why a command cannot go up as it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameCheck {
+    /// It does not fit one frame.
+    TooLong,
+    /// The flight software's own deframer and parser refuse it, with this reason.
+    Refused(link::Reject),
+}
+
+/// `cmd` framed with sequence count `seq`, and put through the flight software's own
+/// deframer and command parser before it is handed out: the frame, or why the
+/// spacecraft would not take it.
+pub fn checked_frame(cmd: &Command, seq: u16) -> Result<Vec<u8>, FrameCheck> {
+    let mut frame = [0u8; link::MAX_FRAME];
+    let n = link::frame_command(cmd, seq, &mut frame).ok_or(FrameCheck::TooLong)?;
+    let mut input = &frame[..n];
+    let verdict = match Deframer::new().feed(&mut input) {
+        Some(Ok(p)) => link::parse_command(p).command.map(|_| ()),
+        Some(Err(e)) => Err(e),
+        None => Err(link::Reject::Truncated),
+    };
+    verdict.map_err(FrameCheck::Refused)?;
+    Ok(frame[..n].to_vec())
+}

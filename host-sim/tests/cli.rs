@@ -337,10 +337,7 @@ fn calibrate_fits_a_run_and_writes_the_telecommand_the_flight_software_takes() {
     // with a matrix near the identity.
     let tc = std::fs::read_to_string(out.join("telecommands.txt")).unwrap();
     let hex = tc.lines().find(|l| !l.starts_with('#')).unwrap();
-    let bytes: Vec<u8> = (0..hex.len())
-        .step_by(2)
-        .map(|i| u8::from_str_radix(&hex[i..i + 2], 16).unwrap())
-        .collect();
+    let bytes = host_sim::scenario::telecommands::hex_bytes(hex).unwrap();
     let mut d = flight::link::Deframer::new();
     let mut input = &bytes[..];
     let packet = loop {

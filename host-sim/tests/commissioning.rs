@@ -199,9 +199,9 @@ fn gyro_frame(cal: &gyro_batch::GyroBatch, seq: u16) -> String {
     let cmd = flight::link::Command::GyroCalibration {
         terms: cal.correction.map(|x| x as f32),
     };
-    let mut buf = [0u8; flight::link::MAX_FRAME];
-    let n = flight::link::frame_command(&cmd, seq, &mut buf).expect("fits a frame");
-    buf[..n].iter().map(|b| format!("{b:02x}")).collect()
+    let frame =
+        host_sim::ground::checked_frame(&cmd, seq).expect("a frame the flight software takes");
+    frame.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// The `slews` scenario after commissioning: each seed's gyro (the same draw in both

@@ -240,22 +240,14 @@ fn gyro_part(rows: &Rows, noise: &GyroNoise) -> Result<Option<(String, String)>,
 
 /// `cmd` framed with `seq` and checked by the flight software's own parser, in hex.
 fn checked_frame(cmd: &flight::link::Command, seq: u16, what: &str) -> Result<String, String> {
-    let mut frame = [0u8; flight::link::MAX_FRAME];
-    let n = flight::link::frame_command(cmd, seq, &mut frame)
-        .ok_or_else(|| format!("calibrate: the {what} does not fit a frame"))?;
-    let mut deframer = flight::link::Deframer::new();
-    let mut input = &frame[..n];
-    let verdict = match deframer.feed(&mut input) {
-        Some(Ok(p)) => flight::link::parse_command(p).command.map(|_| ()),
-        Some(Err(e)) => Err(e),
-        None => Err(flight::link::Reject::Truncated),
-    };
-    verdict.map_err(|e| {
-        format!(
+    use host_sim::ground::{FrameCheck, checked_frame};
+    let frame = checked_frame(cmd, seq).map_err(|e| match e {
+        FrameCheck::TooLong => format!("calibrate: the {what} does not fit a frame"),
+        FrameCheck::Refused(e) => format!(
             "calibrate: the flight software would refuse this {what} ({e:?}); check the readings"
-        )
+        ),
     })?;
-    Ok(frame[..n].iter().map(|b| format!("{b:02x}")).collect())
+    Ok(frame.iter().map(|b| format!("{b:02x}")).collect())
 }
 
 /// What calibrate reads from measurements.csv.

@@ -49,8 +49,9 @@ fn print_verdicts(s: &Summary) {
     }
     let refused: Vec<_> = v.iter().filter(|x| x.code != 0).collect();
     println!(
-        "telecommands: {} verdicts, {} accepted, {} refused",
+        "telecommands: {} {}, {} accepted, {} refused",
         v.len(),
+        if v.len() == 1 { "verdict" } else { "verdicts" },
         v.len() - refused.len(),
         refused.len()
     );

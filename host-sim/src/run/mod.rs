@@ -318,23 +318,30 @@ pub fn fly(
         if let Some(n) = craft.instructions() {
             tally.instructions.push(n);
         }
+        // The filter as it stands after the tick, taken once for the logs and the score.
+        let view = craft.filter();
+        let correction = gyro_correction(view.as_ref());
         if let Some(l) = tally.logs.as_mut() {
             // A status packet came down on this tick.
             let status = (ground.status_packets > statuses)
                 .then_some(ground.status)
                 .flatten();
-            log_tick(l, &inst, &world, &*craft, &ground, status);
+            log_tick(
+                l,
+                (&inst, &world, &*craft),
+                correction.as_ref(),
+                &ground,
+                status,
+            );
         }
-        let step = Step { k, t, opts: &opts };
-        tally.score(
-            sc,
-            &step,
-            &world,
-            &inst,
-            &ground,
-            &*craft,
-            observer.as_deref_mut(),
-        );
+        let step = Step {
+            k,
+            t,
+            opts: &opts,
+            view: view.as_ref(),
+            correction: correction.as_ref(),
+        };
+        tally.score(sc, &step, (&world, &inst, &ground), observer.as_deref_mut());
     }
     let wall = started.elapsed().as_secs_f64();
     let summary = summarize(
@@ -415,9 +422,8 @@ fn start_off(
 /// packets.
 fn log_tick(
     l: &mut Logs,
-    inst: &Instruments,
-    world: &World,
-    craft: &dyn Spacecraft,
+    (inst, world, craft): (&Instruments, &World, &dyn Spacecraft),
+    correction: Option<&M3>,
     ground: &Ground,
     status: Option<flight::link::Status>,
 ) {
@@ -427,36 +433,34 @@ fn log_tick(
     {
         l.modes.push((t, a.mode));
     }
-    let correction = gyro_correction(craft.filter().as_ref());
-    log_step(l, inst, world, craft, correction.as_ref(), ground);
+    log_step(l, inst, world, craft, correction, ground);
     if let Some(s) = status {
         l.status.push((t, s));
     }
 }
 
-/// Where the loop is.
+/// Where the loop is, and the filter as the tick left it.
 struct Step<'a> {
     k: usize,
     t: f64,
     opts: &'a RunOptions,
+    view: Option<&'a FilterView>,
+    /// The gyro correction the filter applies, as a matrix.
+    correction: Option<&'a M3>,
 }
 
 impl Tally {
     /// Score what came down on this step, once the spacecraft says its filter runs.
-    #[allow(clippy::too_many_arguments)]
     fn score(
         &mut self,
         sc: &Scenario,
         step: &Step<'_>,
-        world: &World,
-        inst: &Instruments,
-        ground: &Ground,
-        craft: &dyn Spacecraft,
+        (world, inst, ground): (&World, &Instruments, &Ground),
         observer: Option<&mut (dyn Observer + '_)>,
     ) {
         let t = step.t;
-        let view = craft.filter();
-        let bias_eff = inst.filter_bias(world, gyro_correction(view.as_ref()).as_ref());
+        let view = step.view;
+        let bias_eff = inst.filter_bias(world, step.correction);
         let Some(tm) = ground
             .attitude
             .filter(|a| a.flags & 1 == 1 && a.t_us == us(t))

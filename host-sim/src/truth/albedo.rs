@@ -48,6 +48,16 @@ pub fn earth_light(
     })
 }
 
+/// `(sin, cos)` of the azimuth grid's cell centres, `(j + ½) 2π / N_AZ`: the same for
+/// every call, worked out once.
+fn azimuth_grid() -> &'static [(f64, f64); N_AZ] {
+    static GRID: std::sync::OnceLock<[(f64, f64); N_AZ]> = std::sync::OnceLock::new();
+    GRID.get_or_init(|| {
+        let da = std::f64::consts::TAU / N_AZ as f64;
+        core::array::from_fn(|j| ((j as f64 + 0.5) * da).sin_cos())
+    })
+}
+
 /// [`earth_light`] with any radiance law `radiance(n̂)`.
 pub fn earth_light_with(
     nadir: &V3,
@@ -83,7 +93,7 @@ pub fn earth_light_with(
     let beta_max = (1.0 / d).acos();
     let (dx, da) = (1.0 / N_ETA as f64, std::f64::consts::TAU / N_AZ as f64);
     let az: [V3; N_AZ] = core::array::from_fn(|j| {
-        let (sa, ca) = ((j as f64 + 0.5) * da).sin_cos();
+        let (sa, ca) = azimuth_grid()[j];
         e1 * ca + e2 * sa
     });
     for i in 0..N_ETA {
