@@ -235,8 +235,8 @@ fn psd3(m: &Mat3) -> bool {
         && m.determinant() >= 0.0
 }
 
-/// Run `kernel` on P itself (on-time measurement), or on `P̃ = P − Q_w` and set
-/// `P = P̃⁺ + Q_w` if it fused (late measurement). A gated or refused measurement
+/// Run `kernel` on P itself (on-time measurement), or on `P̃ = P − D` and set
+/// `P = P̃⁺ + D` if it fused (late measurement). A gated or refused measurement
 /// leaves P exactly as it was.
 pub(super) fn with_window(
     p: &mut Cov,

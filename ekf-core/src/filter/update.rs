@@ -260,9 +260,11 @@ fn run_kernel(
     }
 }
 
-/// One fusion on the state: the kernel on P (or, for a late measurement, on `P − Q_w`,
-/// [`with_window`]); when it fused, the correction is added to the set's `dx`, the
-/// settle time moves to now, and a late fusion — whose change of coordinates can lose
+/// One fusion on the state: the kernel on P (or, for a late measurement, on `P − D`
+/// with `E` in its innovation covariance, [`window_noise`]); when it fused, the
+/// correction is added to the set's `dx`, a strong fusion is kept for later windows
+/// (or, until the first late measurement, the settle time moves to now), and a late
+/// fusion — whose change of coordinates can lose
 /// definiteness in f32 when many late solutions meet a bias still degrees per second
 /// uncertain — is checked positive definite (`Err(Numerical)` sends the caller down
 /// the recovery path). Inlined into both callers, as the code it replaced was.
