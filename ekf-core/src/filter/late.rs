@@ -136,11 +136,6 @@ impl StrongFusions {
             .filter(move |&i| self.t_us[i] > t_us)
             .map(move |i| (self.t_us[i], &self.m[i]))
     }
-
-    /// The newest entry's time, if any is after `t_us`.
-    fn newest_after(&self, t_us: u64) -> Option<u64> {
-        self.since(t_us).last().map(|(t, _)| t)
-    }
 }
 
 /// What a late measurement's window does to its update (module docs): `D`, the share
@@ -155,9 +150,10 @@ pub(super) struct WindowNoise {
 /// The window noise of a late measurement (module docs). The gyro's white noise
 /// enters the window at `σ_v² Δt`; each strong fusion since its start maps the
 /// current error's covariance with what has entered by `M = P⁺_αα P_αα⁻¹`, and a weak
-/// one leaves it as it is. A reset or ceiling inside the window starts it there. If
-/// `P − D` is then not positive definite (the bias rows of the covariance are not
-/// carried), `D` falls back to the noise since the newest strong fusion, with `E = 0`.
+/// one leaves it as it is. A reset or ceiling inside the window starts it there.
+/// `P − D` need not be positive definite (after strong fusions the share of the
+/// window's noise in P can exceed what the fusions left of the rest); the update it
+/// feeds, `P − U S⁻¹ Uᵀ` with `S` including `E`, is, and [`fuse`] checks it.
 #[inline(never)]
 pub(super) fn window_noise(
     w: &Window,
@@ -166,26 +162,16 @@ pub(super) fn window_noise(
     fusions: &StrongFusions,
 ) -> WindowNoise {
     let start_us = st.t_us.saturating_sub(w.age_us).max(st.t_settled_us);
-    let carried = noise_from(w, cfg, (st, fusions), start_us, true);
-    let pt = Cov {
-        a: st.p.a - carried.d.a,
-        b: st.p.b - carried.d.b,
-        c: st.p.c - carried.d.c,
-    };
-    match fusions.newest_after(start_us) {
-        Some(t) if !cov_positive_definite(&pt) => noise_from(w, cfg, (st, fusions), t, false),
-        _ => carried,
-    }
+    noise_from(w, cfg, (st, fusions), start_us)
 }
 
 /// The window's noise from `start_us` to now, carried through the strong fusions
-/// since `start_us` when `carried`.
+/// since `start_us`.
 fn noise_from(
     w: &Window,
     cfg: &FilterConfig,
     (st, fusions): (&State, &StrongFusions),
     start_us: u64,
-    carried: bool,
 ) -> WindowNoise {
     let g = cfg.gyro;
     let (sv2, su2) = (
@@ -197,22 +183,15 @@ fn noise_from(
     let mut c = Mat3::zeros();
     let mut t_prev = start_us;
     let mut any = false;
-    if carried {
-        for (t, m) in fusions.since(start_us) {
-            c = m * (c + Mat3::identity() * (sv2 * span(t_prev, t)));
-            t_prev = t;
-            any = true;
-        }
+    for (t, m) in fusions.since(start_us) {
+        c = m * (c + Mat3::identity() * (sv2 * span(t_prev, t)));
+        t_prev = t;
+        any = true;
     }
     c += Mat3::identity() * (sv2 * span(t_prev, st.t_us));
     let t = span(start_us, st.t_us);
     let d_a = (c + c.transpose()) * 0.5;
-    let e = if any {
-        let e = Mat3::identity() * (sv2 * t) - d_a;
-        psd3(&e).then_some(e)
-    } else {
-        None
-    };
+    let e = any.then(|| Mat3::identity() * (sv2 * t) - d_a);
     let share = if w.age_s > 0.0 { t / w.age_s } else { 0.0 };
     WindowNoise {
         d: Cov {
@@ -222,17 +201,6 @@ fn noise_from(
         },
         e,
     }
-}
-
-/// Every principal minor of a symmetric 3 × 3 matrix non-negative: positive
-/// semi-definite.
-fn psd3(m: &Mat3) -> bool {
-    let minor = |i: usize, j: usize| m[(i, i)] * m[(j, j)] - m[(i, j)] * m[(j, i)];
-    (0..3).all(|i| m[(i, i)] >= 0.0)
-        && minor(0, 1) >= 0.0
-        && minor(0, 2) >= 0.0
-        && minor(1, 2) >= 0.0
-        && m.determinant() >= 0.0
 }
 
 /// Run `kernel` on P itself (on-time measurement), or on `P̃ = P − D` and set
