@@ -161,24 +161,13 @@ pub(super) fn window_noise(
     st: &State,
     fusions: &StrongFusions,
 ) -> WindowNoise {
-    let start_us = st.t_us.saturating_sub(w.age_us).max(st.t_settled_us);
-    noise_from(w, cfg, (st, fusions), start_us)
-}
-
-/// The window's noise from `start_us` to now, carried through the strong fusions
-/// since `start_us`.
-fn noise_from(
-    w: &Window,
-    cfg: &FilterConfig,
-    (st, fusions): (&State, &StrongFusions),
-    start_us: u64,
-) -> WindowNoise {
     let g = cfg.gyro;
     let (sv2, su2) = (
         g.arw_rad_sqrt_s * g.arw_rad_sqrt_s,
         g.rrw_rad_s_sqrt_s * g.rrw_rad_s_sqrt_s,
     );
     let span = |from: u64, to: u64| to.saturating_sub(from) as u32 as f32 * 1e-6;
+    let start_us = st.t_us.saturating_sub(w.age_us).max(st.t_settled_us);
     // C = Cov(δα(now), w_α): C ← M (C + σ_v² Δt I) at each strong fusion.
     let mut c = Mat3::zeros();
     let mut t_prev = start_us;

@@ -228,6 +228,28 @@ fn track_fusion(
     }
 }
 
+/// A fusion kernel: on the (windowed) covariance and the consider cross-covariance,
+/// handing out its gain when asked, with a late measurement's `E`.
+pub(super) trait Kernel:
+    FnOnce(
+    &mut Cov,
+    &mut Consider,
+    Option<&mut Option<Gain>>,
+    Option<&Mat3>,
+) -> Result<KernelOut, FilterError>
+{
+}
+
+impl<F> Kernel for F where
+    F: FnOnce(
+        &mut Cov,
+        &mut Consider,
+        Option<&mut Option<Gain>>,
+        Option<&Mat3>,
+    ) -> Result<KernelOut, FilterError>
+{
+}
+
 /// The kernel on P, or on `P − D` for a late measurement ([`with_window`]), and the
 /// gyro-calibration states' share of the fusion.
 #[inline(always)]
@@ -235,12 +257,7 @@ fn run_kernel(
     (st, cal): (&mut State, &mut GyroCal),
     (q_w, e): (Option<&Cov>, Option<&Mat3>),
     (rows, n_corr): (Rows<'_>, usize),
-    kernel: impl FnOnce(
-        &mut Cov,
-        &mut Consider,
-        Option<&mut Option<Gain>>,
-        Option<&Mat3>,
-    ) -> Result<KernelOut, FilterError>,
+    kernel: impl Kernel,
 ) -> Result<KernelOut, FilterError> {
     // With gyro-calibration states, `P Hᵀ` of the covariance the kernel updates, and
     // its gain.
@@ -273,27 +290,15 @@ pub(super) fn fuse(
     (st, cal, fusions): (&mut State, &mut GyroCal, &mut StrongFusions),
     (cfg, win, rows, n_corr): (&FilterConfig, Option<&Window>, Rows<'_>, usize),
     dx: &mut [f32; 6],
-    kernel: impl FnOnce(
-        &mut Cov,
-        &mut Consider,
-        Option<&mut Option<Gain>>,
-        Option<&Mat3>,
-    ) -> Result<KernelOut, FilterError>,
+    kernel: impl Kernel,
 ) -> Result<KernelOut, FilterError> {
     // `P_αα` before, kept only once a late measurement has been seen.
     let before = fusions.tracking().then_some(st.p.a);
-    let out = match win {
-        None => run_kernel((st, cal), (None, None), (rows, n_corr), kernel)?,
-        Some(w) => {
-            let noise = window_noise(w, cfg, st, fusions);
-            run_kernel(
-                (st, cal),
-                (Some(&noise.d), noise.e.as_ref()),
-                (rows, n_corr),
-                kernel,
-            )?
-        }
-    };
+    let noise = win.map(|w| window_noise(w, cfg, st, fusions));
+    let window = noise
+        .as_ref()
+        .map_or((None, None), |n| (Some(&n.d), n.e.as_ref()));
+    let out = run_kernel((st, cal), window, (rows, n_corr), kernel)?;
     if let Some(corr) = out.correction {
         match &before {
             Some(before) => track_fusion((st, fusions), cfg, before),
