@@ -1,5 +1,5 @@
 //! Attitude from vector pairs: TRIAD for two, QUEST for two or more (Markley &
-//! Crassidis §5.2–5.3).
+//! Crassidis §5.2–5.3), and the covariance of the QUEST attitude ([`quest_covariance`]).
 //!
 //! Each pair is a unit direction measured in the body frame `b` and the same
 //! direction in ECI `r`; the result `q` makes `A(q) r ≈ b`.
@@ -69,18 +69,7 @@ pub fn quest(pairs: &[WeightedPair]) -> Result<Quat, FilterError> {
         b += bb * rr.transpose() * a;
         z += bb.cross(&rr) * a;
     }
-    // The same geometry test as TRIAD: some pair must be more than ~0.6° apart.
-    let mut widest = 0.0f32;
-    for (i, p) in pairs.iter().enumerate() {
-        for q in &pairs[i + 1..] {
-            if let (Some(u), Some(v)) = (normalize3(&p.b), normalize3(&q.b)) {
-                widest = widest.max(u.cross(&v).norm());
-            }
-        }
-    }
-    if widest < MIN_SINE {
-        return Err(FilterError::DegenerateGeometry);
-    }
+    observable(pairs)?;
     let sigma = b.trace();
     let s = b + b.transpose();
     let mut k = nalgebra::Matrix4::<f32>::zeros();
@@ -124,6 +113,47 @@ pub fn quest(pairs: &[WeightedPair]) -> Result<Quat, FilterError> {
         .normalized()
         .map(|q| q.canonical())
         .ok_or(FilterError::Numerical)
+}
+
+/// The covariance of the attitude `q` that [`quest`] found from `pairs`, whose weights
+/// are here taken as `1/σᵢ²` (rad⁻²) of each body direction's error: Shuster's
+/// `P = (Σ σᵢ⁻² (I − b̂ᵢ b̂ᵢᵀ))⁻¹` with `b̂ᵢ = A(q) rᵢ` (Shuster & Oh 1981; Markley &
+/// Crassidis §5.5), the Fisher information of the maximum-likelihood attitude under
+/// errors isotropic about each direction. The error is the body-frame rotation vector
+/// of [`Quat::error_from`] (true from estimated), rad². `DegenerateGeometry` when the
+/// pairs leave a rotation unobserved (one direction, or all parallel).
+pub fn quest_covariance(pairs: &[WeightedPair], q: &Quat) -> Result<Mat3, FilterError> {
+    let a = q.attitude_matrix();
+    let mut info = Mat3::zeros();
+    for p in pairs {
+        if !(p.weight.is_finite() && p.weight > 0.0) {
+            return Err(FilterError::NonFinite);
+        }
+        let r = normalize3(&p.r).ok_or(FilterError::ZeroLength)?;
+        let b = a * r;
+        info += (Mat3::identity() - b * b.transpose()) * p.weight;
+    }
+    // One direction leaves a rank-2 information that rounding can make barely
+    // positive definite: the geometry is tested as QUEST tests it, not by the inverse.
+    observable(pairs)?;
+    crate::math::spd_inverse3(&info).ok_or(FilterError::DegenerateGeometry)
+}
+
+/// The same geometry test as TRIAD: some pair of body directions must be more than
+/// ~0.6° apart, or a rotation is left unobserved.
+fn observable(pairs: &[WeightedPair]) -> Result<(), FilterError> {
+    let mut widest = 0.0f32;
+    for (i, p) in pairs.iter().enumerate() {
+        for q in &pairs[i + 1..] {
+            if let (Some(u), Some(v)) = (normalize3(&p.b), normalize3(&q.b)) {
+                widest = widest.max(u.cross(&v).norm());
+            }
+        }
+    }
+    if widest < MIN_SINE {
+        return Err(FilterError::DegenerateGeometry);
+    }
+    Ok(())
 }
 
 /// The adjugate (transposed cofactor matrix) of a 4×4 matrix.
