@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod command;
+pub mod gyroless;
 pub mod inputs;
 
 /// Instructions of `cortex_m::asm::delay(CAL_LOOPS)`: `subs; bne` turned `n + 1` times.

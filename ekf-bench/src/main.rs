@@ -44,6 +44,15 @@ fn report_commands(
     print("command", "forged", unit(c.forged.mean()));
 }
 
+fn report_gyroless(
+    unit: &dyn Fn(u64) -> u64,
+    print: &mut dyn FnMut(&str, &str, u64),
+    g: &ekf_bench::gyroless::GyroLessFigures,
+) {
+    print("gyroless", "sun_mag", unit(g.sun_mag.mean()));
+    print("gyroless", "full", unit(g.full.mean()));
+}
+
 #[cfg(target_os = "none")]
 mod target {
     use cortex_m::peripheral::{SYST, syst::SystClkSource};
@@ -92,6 +101,9 @@ mod target {
                 if let Some(c) = ekf_bench::command::command_costs(&mut clock) {
                     super::report_commands(&unit, &mut print, &c);
                 }
+                if let Some(g) = ekf_bench::gyroless::gyroless_costs(&mut clock) {
+                    super::report_gyroless(&unit, &mut print, &g);
+                }
                 hprintln!("done");
                 debug::exit(debug::EXIT_SUCCESS);
             }
@@ -123,6 +135,9 @@ fn main() {
             }
             if let Some(c) = ekf_bench::command::command_costs(&mut clock) {
                 report_commands(&unit, &mut print, &c);
+            }
+            if let Some(g) = ekf_bench::gyroless::gyroless_costs(&mut clock) {
+                report_gyroless(&unit, &mut print, &g);
             }
         }
         None => {

@@ -87,13 +87,18 @@ impl embedded_hal::delay::DelayNs for CycleDelay {
 
 /// The drivers' deadline clock: the DWT cycle counter (enabled in `init`), extended
 /// past its wrap (25.6 s at 168 MHz) on each reading, in µs at the core clock of the
-/// moment.
+/// moment; never less than the drivers' own pauses added up. A counter that stands
+/// still (QEMU's netduinoplus2 has none and reads 0; a debugger can stop it by clearing
+/// TRCENA) would otherwise leave a driver waiting for its deadline forever; on a
+/// running counter the floor changes nothing, as each pause takes at least its time.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct CycleClock {
     last: u32,
     us: u64,
     /// Cycles not yet a whole µs.
     rem: u64,
+    /// The pauses the drivers reported, µs.
+    paused_us: u64,
 }
 
 impl sensor_drivers::clock::Clock for CycleClock {
@@ -104,7 +109,12 @@ impl sensor_drivers::clock::Clock for CycleClock {
         self.last = c;
         self.us += cycles / per_us;
         self.rem = cycles % per_us;
+        self.us = self.us.max(self.paused_us);
         self.us
+    }
+
+    fn paused(&mut self, us: u32) {
+        self.paused_us = self.paused_us.saturating_add(u64::from(us));
     }
 }
 

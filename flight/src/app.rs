@@ -16,15 +16,21 @@
 //!
 //! ## Modes
 //!
-//! `Boot` → `WaitImu` (product ID and self-test, retried every tick) → `Coarse` (the
+//! `Boot` → `WaitImu` (product ID and self-test, retried every tick; `GyroLess` after
+//! [`AppConfig::imu_fault_limit`] failures in a row) → `Coarse` (the
 //! filter starts from the first star solution, or from TRIAD on a sun vector and the
 //! magnetometer once on-board references exist) → `Fine` once a star measurement is
 //! fused → `Coarse` again when none has been fused for [`AppConfig::star_lost_s`].
 //! Each change is counted ([`Status::mode_transitions`]). A filter re-initialisation
-//! request, a reset command or [`AppConfig::imu_fault_limit`] IMU faults in a row make
-//! the filter start again from the next fix (the last one also goes back to
-//! `WaitImu`). `SetMode(Coarse)` holds the star tracker out until `SetMode(Fine)`;
-//! `SetMode(Boot | WaitImu)` repeats the IMU start-up.
+//! request or a reset command make the filter start again from the next fix.
+//! [`AppConfig::imu_fault_limit`] IMU faults in a row (the gyro gives no samples) stop
+//! the filter and go to `GyroLess` ([`crate::gyroless`]: attitude from each set of
+//! directions, rate from successive attitudes or the field, B-dot), which keeps reading
+//! the IMU (and starts it again once a second while it does not answer) and goes back
+//! to `Coarse` after [`GYRO_RETURN_SAMPLES`] good gyro samples in a row; the filter then
+//! starts from the next fix with the gyro bias it had estimated. `SetMode(Coarse)`
+//! holds the star tracker out until `SetMode(Fine)`; `SetMode(Boot | WaitImu)` repeats
+//! the IMU start-up.
 //!
 //! ## Time
 //!
@@ -41,6 +47,7 @@ use sensor_drivers::novatel::{self, Log};
 use sensor_drivers::paced_tx::WholeWrite;
 
 use crate::gps_setup::{GpsPort, GpsSetup};
+use crate::gyroless::GyroLess;
 use crate::health::{BoardInfo, Counters};
 use crate::link::{
     self, APID_APP, AttitudeTm, Command, Deframer, MAX_FRAME, Mode, Received, Reject, SecurityTm,
@@ -118,6 +125,15 @@ pub const VECTOR_HOLD_STARS: u8 = 3;
 /// below a gross outlier).
 pub const STAR_CONSISTENT_RAD: f32 = 0.5 * core::f32::consts::PI / 180.0;
 
+/// Good gyro samples in a row after which `GyroLess` hands back to the filter (1 s at
+/// 20 Hz: a gyro flagging intermittently does not restart the filter on each good
+/// sample).
+pub const GYRO_RETURN_SAMPLES: u16 = 20;
+
+/// Failed exchanges in a row after which a sun sensor is polled once a second only,
+/// until it answers again.
+pub const SUN_BACKOFF_AFTER: u8 = 5;
+
 /// What one tick did, for the board's timing and the simulator's metrics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TickSummary {
@@ -175,6 +191,13 @@ pub struct FlightApp<const H: usize = 32> {
     /// failed since: what the estimate coasts on through refused samples.
     coast_gyro: Option<[f32; 3]>,
     imu_faults_in_row: u16,
+    /// The gyro-less mode's state, good gyro samples in a row while in it, and the
+    /// filter's last bias estimate, the filter's start value when it restarts.
+    gyroless: GyroLess,
+    gyro_good_in_row: u16,
+    /// Failed exchanges in a row, per sun sensor.
+    sun_faults_in_row: [u8; 2],
+    bias_hint: [f32; 3],
     counters: Counters,
     gps: novatel::Decoder,
     uplink: Deframer,
@@ -217,6 +240,10 @@ impl<const H: usize> FlightApp<H> {
             last_gyro: [0.0; 3],
             coast_gyro: None,
             imu_faults_in_row: 0,
+            gyroless: GyroLess::new(),
+            gyro_good_in_row: 0,
+            sun_faults_in_row: [0; 2],
+            bias_hint: [0.0; 3],
             counters: Counters::default(),
             gps: novatel::Decoder::new(),
             uplink: Deframer::new(),
@@ -386,26 +413,33 @@ impl<const H: usize> FlightApp<H> {
                         self.imu_faults_in_row = 0;
                         self.set_mode(Mode::Coarse);
                     }
-                    Err(_) => self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1),
+                    Err(_) => {
+                        // An IMU that never starts (a gyro failing its self-test at
+                        // power-up) still leaves the other sensors: gyro-less.
+                        self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1);
+                        self.imu_faults_in_row = self.imu_faults_in_row.saturating_add(1);
+                        if self.imu_faults_in_row >= self.cfg.imu_fault_limit {
+                            self.enter_gyroless();
+                        }
+                    }
                 }
                 return summary;
             }
             Mode::Coarse | Mode::Fine => summary = self.estimate(now_us, hw),
+            Mode::GyroLess => summary = self.gyroless_tick(now_us, hw, true),
         }
         self.emit(now_us, tm);
         summary
     }
 
     /// A tick whose IMU sample is missing or refused (already counted by cause):
-    /// back to `WaitImu` after [`AppConfig::imu_fault_limit`] in a row, else coast.
+    /// `GyroLess` after [`AppConfig::imu_fault_limit`] in a row, else coast.
     fn after_imu_fault(&mut self, now_us: u64) -> TickSummary {
         let mut summary = TickSummary::default();
         self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1);
         self.imu_faults_in_row = self.imu_faults_in_row.saturating_add(1);
         if self.imu_faults_in_row >= self.cfg.imu_fault_limit {
-            self.coast_gyro = None;
-            self.filter.forget();
-            self.set_mode(Mode::WaitImu);
+            self.enter_gyroless();
         } else if let Some(g) = self.coast_gyro
             && self.filter.is_initialised()
         {
@@ -427,28 +461,26 @@ impl<const H: usize> FlightApp<H> {
         // Cleared first, so a tick without an IMU sample reports nothing offered.
         self.offered.clear();
         let reading = match hw.imu.read() {
-            Ok(r) => {
-                self.imu_faults_in_row = 0;
-                r
-            }
+            Ok(r) => r,
             Err(f) => {
-                let c = &mut self.counters;
-                match f {
-                    Fault::Stale => c.imu_stale = c.imu_stale.wrapping_add(1),
-                    Fault::Alarm(_) | Fault::Implausible | Fault::ConfigLost => {
-                        c.imu_refused = c.imu_refused.wrapping_add(1);
-                    }
-                    _ => {}
-                }
+                self.count_imu_fault(f);
                 return self.after_imu_fault(now_us);
             }
         };
-        self.last_gyro = reading.gyro_rad_s;
-        self.coast_gyro = Some(reading.gyro_rad_s);
+        let gyro = match reading.gyro {
+            Ok(g) => g,
+            Err(f) => {
+                self.count_imu_fault(f);
+                return self.after_imu_fault(now_us);
+            }
+        };
+        self.imu_faults_in_row = 0;
+        self.last_gyro = gyro;
+        self.coast_gyro = Some(gyro);
         let running = self.filter.is_initialised() && !self.filter.reinit_requested();
         if running {
             // Refused gyro samples are counted in the filter's health.
-            summary.propagated = self.filter.propagate(reading.gyro_rad_s, now_us).is_ok();
+            summary.propagated = self.filter.propagate(gyro, now_us).is_ok();
         }
         let tick = self.tick;
         let due = |n: u16| n > 0 && tick.is_multiple_of(u32::from(n));
@@ -466,30 +498,9 @@ impl<const H: usize> FlightApp<H> {
             None
         };
         self.poll(now_us, hw, sun_due, refs);
-        let mag = refs.filter(|_| mag_due).and_then(|r| {
-            let b = [
-                r.mag_eci_t[0] as f32,
-                r.mag_eci_t[1] as f32,
-                r.mag_eci_t[2] as f32,
-            ];
-            let norm = |v: &[f32; 3]| libm::sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-            let bn = norm(&b);
-            // The field's strength does not depend on the attitude: a reading whose
-            // magnitude is off the model's by more than the tolerance (a torquer
-            // firing, a spike, a stuck axis) is refused before the filter sees it.
-            let mn = norm(&reading.mag_t);
-            if !(bn > 0.0 && libm::fabsf(mn - bn) <= MAG_MAGNITUDE_TOLERANCE * bn) {
-                self.counters.mag_invalid = self.counters.mag_invalid.wrapping_add(1);
-                return None;
-            }
-            Some(VectorMeasurement {
-                slot: SLOT_MAG,
-                dir_sensor: reading.mag_t,
-                ref_eci: b,
-                t_us: now_us,
-                sigma_rad: Some(self.cfg.mag_noise_t / bn),
-            })
-        });
+        let mag = refs
+            .filter(|_| mag_due)
+            .and_then(|r| self.checked_mag(now_us, reading.mag_t, &r));
         // A solution taken while the star tracker is held out is dropped.
         let star = self.pending_star.take().filter(|_| !self.hold_coarse);
         if running {
@@ -540,12 +551,18 @@ impl<const H: usize> FlightApp<H> {
             let started = match (star, self.pending_sun.first().copied(), mag) {
                 (Some(s), _, _) => {
                     let _ = self.offered.push(Measurement::Star(s));
-                    self.filter.init_from_star(&s, [0.0; 3]).is_ok()
+                    self.filter.init_from_star(&s, self.bias_hint).is_ok()
                 }
-                (None, Some(sun), Some(m)) => {
+                // A false Sun (the lit Earth) would start the filter far off, with
+                // nothing to gate it: the pair must agree on the Sun–field angle.
+                (None, Some(sun), Some(m))
+                    if crate::gyroless::sun_agrees_with_field(self.filter.config(), &sun, &m) =>
+                {
                     let _ = self.offered.push(Measurement::Vector(sun));
                     let _ = self.offered.push(Measurement::Vector(m));
-                    self.filter.init_from_vectors(&[sun, m], [0.0; 3]).is_ok()
+                    self.filter
+                        .init_from_vectors(&[sun, m], self.bias_hint)
+                        .is_ok()
                 }
                 _ => false,
             };
@@ -567,6 +584,163 @@ impl<const H: usize> FlightApp<H> {
             if lost {
                 self.set_mode(Mode::Coarse);
             }
+        }
+        summary
+    }
+
+    /// An IMU sample refused, counted by cause.
+    fn count_imu_fault(&mut self, f: Fault) {
+        let c = &mut self.counters;
+        match f {
+            Fault::Stale => c.imu_stale = c.imu_stale.wrapping_add(1),
+            Fault::Alarm(_) | Fault::Implausible | Fault::ConfigLost => {
+                c.imu_refused = c.imu_refused.wrapping_add(1);
+            }
+            _ => {}
+        }
+    }
+
+    /// The magnetometer reading `mag_t` as a measurement against the field of `r`; the
+    /// field's strength does not depend on the attitude, so a reading whose magnitude
+    /// is off the model's by more than [`MAG_MAGNITUDE_TOLERANCE`] (a torquer firing,
+    /// a spike, a stuck axis) is refused and counted.
+    fn checked_mag(&mut self, now_us: u64, mag_t: [f32; 3], r: &Refs) -> Option<VectorMeasurement> {
+        let b = [
+            r.mag_eci_t[0] as f32,
+            r.mag_eci_t[1] as f32,
+            r.mag_eci_t[2] as f32,
+        ];
+        let norm = |v: &[f32; 3]| libm::sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        let bn = norm(&b);
+        let mn = norm(&mag_t);
+        if !(bn > 0.0 && libm::fabsf(mn - bn) <= MAG_MAGNITUDE_TOLERANCE * bn) {
+            self.counters.mag_invalid = self.counters.mag_invalid.wrapping_add(1);
+            return None;
+        }
+        Some(VectorMeasurement {
+            slot: SLOT_MAG,
+            dir_sensor: mag_t,
+            ref_eci: b,
+            t_us: now_us,
+            sigma_rad: Some(self.cfg.mag_noise_t / bn),
+        })
+    }
+
+    /// The gyro gives no samples: stop the filter (keeping its bias estimate for its
+    /// restart) and fly on the gyro-less solutions.
+    fn enter_gyroless(&mut self) {
+        if let Some(e) = self.filter.estimate() {
+            self.bias_hint = e.gyro_bias_rad_s;
+        }
+        self.coast_gyro = None;
+        self.filter.forget();
+        self.gyroless.clear();
+        self.gyro_good_in_row = 0;
+        self.last_star_fused_us = None;
+        self.set_mode(Mode::GyroLess);
+    }
+
+    /// `GyroLess`'s IMU read: the magnetometer of the sample when it has one, the
+    /// gyro's good samples in a row counted; the start-up run again while the IMU does
+    /// not answer (at once when it was never started, else once a second).
+    fn gyroless_imu<I: Imu, S1, S2, T>(
+        &mut self,
+        hw: &mut Hardware<I, S1, S2, T>,
+        sample: bool,
+    ) -> Option<[f32; 3]> {
+        let mut mag_t = None;
+        let second = self.tick.is_multiple_of(u32::from(self.cfg.tick_hz.max(1)));
+        if !sample && second {
+            // No data-ready: the start-up is what sets that output up.
+            let _ = hw.imu.start();
+        }
+        if sample {
+            match hw.imu.read() {
+                Ok(r) => {
+                    mag_t = Some(r.mag_t);
+                    if let Ok(g) = r.gyro {
+                        self.last_gyro = g;
+                        self.gyro_good_in_row = self.gyro_good_in_row.saturating_add(1);
+                    } else {
+                        self.gyro_good_in_row = 0;
+                        self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1);
+                        self.counters.imu_refused = self.counters.imu_refused.wrapping_add(1);
+                    }
+                }
+                Err(f) => {
+                    self.gyro_good_in_row = 0;
+                    self.counters.imu_faults = self.counters.imu_faults.wrapping_add(1);
+                    self.count_imu_fault(f);
+                    if f == Fault::NotStarted || second {
+                        let _ = hw.imu.start();
+                    }
+                }
+            }
+        }
+        mag_t
+    }
+
+    /// A `GyroLess` tick; `sample`: an IMU data-ready came (false on a tick the
+    /// board's timer ran). The IMU is read for its magnetometer and to see the gyro
+    /// come back, and started again once a second while it does not answer; the sensors
+    /// are polled as in the filter's modes, and each set of directions solved.
+    fn gyroless_tick<I: Imu, S1: SunSensor, S2: SunSensor, T: StarCamera>(
+        &mut self,
+        now_us: u64,
+        hw: &mut Hardware<I, S1, S2, T>,
+        sample: bool,
+    ) -> TickSummary {
+        let summary = TickSummary::default();
+        self.offered.clear();
+        let mag_t = self.gyroless_imu(hw, sample);
+        let tick = self.tick;
+        let due = |n: u16| n > 0 && tick.is_multiple_of(u32::from(n));
+        let sun_due = due(self.cfg.sun_every) && self.cfg.sun_fitted.iter().any(|f| *f);
+        let mag_due = due(self.cfg.mag_every) && mag_t.is_some();
+        let refs = if sun_due || mag_due {
+            self.refs_at(now_us)
+        } else {
+            None
+        };
+        self.poll(now_us, hw, sun_due, refs);
+        // B-dot takes any reading a magnetometer could give (the ADIS16405's range is
+        // ±0.35 mT), not a corrupted one.
+        let plausible = |m: &[f32; 3]| m.iter().all(|x| x.is_finite() && x.abs() <= 1e-3);
+        if let Some(m) = mag_t.filter(plausible) {
+            let r = refs.map(|r| r.mag_eci_t.map(|x| x as f32));
+            self.gyroless.push_field(now_us, m, self.cfg.mag_noise_t, r);
+        }
+        let mag = match (mag_t, refs) {
+            (Some(m), Some(r)) if mag_due => self.checked_mag(now_us, m, &r),
+            _ => None,
+        };
+        let star = self.pending_star.take().filter(|_| !self.hold_coarse);
+        for v in self.pending_sun.iter().chain(mag.iter()) {
+            let _ = self.offered.push(Measurement::Vector(*v));
+        }
+        if let Some(s) = star {
+            let _ = self.offered.push(Measurement::Star(s));
+        }
+        if !self.offered.is_empty() {
+            let cfg = self.filter.config();
+            let _ =
+                self.gyroless
+                    .update(now_us, cfg, &self.pending_sun, mag.as_ref(), star.as_ref());
+            self.counters.false_sun = self.gyroless.false_sun();
+        }
+        self.pending_sun.clear();
+        if self.gyro_good_in_row >= GYRO_RETURN_SAMPLES {
+            // The filter starts from the gyro-less attitude (checked against false
+            // Suns, and the tracker's when it flies), with P₀; else from the next fix.
+            if let Some((q, _)) = self.gyroless.report(now_us).attitude
+                && self.filter.init(q, self.bias_hint, now_us).is_ok()
+            {
+                self.counters.inits = self.counters.inits.wrapping_add(1);
+            }
+            self.gyroless.clear();
+            self.imu_faults_in_row = 0;
+            self.coast_gyro = None;
+            self.set_mode(Mode::Coarse);
         }
         summary
     }
@@ -630,7 +804,13 @@ impl<const H: usize> FlightApp<H> {
         if sun_due {
             // Both sensors measure at once: the tick waits for one measurement time,
             // not two (a bound on the longest tick, see firmware-stm32/README.md, "Timing budget").
-            let fitted = self.cfg.sun_fitted;
+            // A sensor that failed SUN_BACKOFF_AFTER exchanges in a row is tried once
+            // a second only: each failed exchange costs its time-outs (20 ms or more),
+            // and a dead sensor must not stretch every fourth tick.
+            let second = self.tick.is_multiple_of(u32::from(self.cfg.tick_hz.max(1)));
+            let fitted: [bool; 2] = core::array::from_fn(|i| {
+                self.cfg.sun_fitted[i] && (self.sun_faults_in_row[i] < SUN_BACKOFF_AFTER || second)
+            });
             let started = [
                 if fitted[0] { hw.sun1.start() } else { Ok(()) },
                 if fitted[1] { hw.sun2.start() } else { Ok(()) },
@@ -643,6 +823,10 @@ impl<const H: usize> FlightApp<H> {
                     Err(e) => Err(e),
                     Ok(()) if i == 0 => hw.sun1.finish(),
                     Ok(()) => hw.sun2.finish(),
+                };
+                self.sun_faults_in_row[i] = match reading {
+                    Err(_) => self.sun_faults_in_row[i].saturating_add(1),
+                    Ok(_) => 0,
                 };
                 match (reading, refs) {
                     (Err(_), _) => {
@@ -778,28 +962,49 @@ impl<const H: usize> FlightApp<H> {
     /// The attitude packet's content at board time `now_us`.
     #[must_use]
     pub fn attitude_tm(&self, now_us: u64) -> AttitudeTm {
+        use link::attitude_flags as f;
         let init = self.filter.is_initialised();
-        let flags = u8::from(init) | (u8::from(self.filter.reinit_requested()) << 1);
-        match self.filter.estimate() {
-            Some(e) => AttitudeTm {
-                t_us: now_us,
-                q: e.q_eci_to_body,
-                rate_rad_s: core::array::from_fn(|i| self.last_gyro[i] - e.gyro_bias_rad_s[i]),
-                bias_rad_s: e.gyro_bias_rad_s,
-                sigma: e.sigma,
-                mode: self.mode,
-                flags,
-            },
-            None => AttitudeTm {
-                t_us: now_us,
-                q: [0.0, 0.0, 0.0, 1.0],
-                rate_rad_s: self.last_gyro,
-                bias_rad_s: [0.0; 3],
-                sigma: [0.0; 6],
-                mode: self.mode,
-                flags,
-            },
+        let mut flags = u8::from(init) | (u8::from(self.filter.reinit_requested()) << 1);
+        let mut tm = AttitudeTm {
+            t_us: now_us,
+            q: [0.0, 0.0, 0.0, 1.0],
+            rate_rad_s: self.last_gyro,
+            bias_rad_s: [0.0; 3],
+            sigma: [0.0; 6],
+            rate_sigma_rad_s: [0.0; 3],
+            bdot_t_s: [0.0; 3],
+            mode: self.mode,
+            flags,
+        };
+        if self.mode == Mode::GyroLess {
+            let r = self.gyroless.report(now_us);
+            tm.bias_rad_s = self.bias_hint;
+            tm.rate_rad_s = [0.0; 3];
+            if let Some((q, sigma)) = r.attitude {
+                tm.q = q;
+                tm.sigma[..3].copy_from_slice(&sigma);
+                flags |= f::GYROLESS_ATTITUDE;
+            }
+            if let Some((w, sw, across)) = r.rate {
+                tm.rate_rad_s = w;
+                tm.rate_sigma_rad_s = sw;
+                if across {
+                    flags |= f::RATE_ACROSS_FIELD;
+                }
+            }
+            if let Some(b) = r.bdot_t_s {
+                tm.bdot_t_s = b;
+                flags |= f::BDOT_VALID;
+            }
+        } else if let Some(e) = self.filter.estimate() {
+            tm.q = e.q_eci_to_body;
+            tm.rate_rad_s = core::array::from_fn(|i| self.last_gyro[i] - e.gyro_bias_rad_s[i]);
+            tm.bias_rad_s = e.gyro_bias_rad_s;
+            tm.sigma = e.sigma;
+            tm.rate_sigma_rad_s = [e.sigma[3], e.sigma[4], e.sigma[5]];
         }
+        tm.flags = flags;
+        tm
     }
 
     /// Once a tick, before [`Self::gps_rx`]: configure the GPS receiver on `port`
@@ -841,7 +1046,11 @@ impl<const H: usize> FlightApp<H> {
         }
         self.tick = self.tick.wrapping_add(1);
         self.offered.clear();
-        let summary = self.after_imu_fault(now_us);
+        let summary = if self.mode == Mode::GyroLess {
+            self.gyroless_tick(now_us, hw, false)
+        } else {
+            self.after_imu_fault(now_us)
+        };
         self.emit(now_us, tm);
         summary
     }
@@ -921,6 +1130,7 @@ impl<const H: usize> FlightApp<H> {
             Command::ResetFilter => {
                 self.coast_gyro = None;
                 self.filter.forget();
+                self.gyroless.clear();
                 self.pending_star = None;
                 self.pending_sun.clear();
                 if self.mode == Mode::Fine {
@@ -931,6 +1141,7 @@ impl<const H: usize> FlightApp<H> {
                 Mode::Boot | Mode::WaitImu => {
                     self.coast_gyro = None;
                     self.filter.forget();
+                    self.gyroless.clear();
                     self.hold_coarse = false;
                     self.set_mode(Mode::WaitImu);
                 }
@@ -941,6 +1152,8 @@ impl<const H: usize> FlightApp<H> {
                     }
                 }
                 Mode::Fine => self.hold_coarse = false,
+                // Refused by the parser; entered by the application alone.
+                Mode::GyroLess => return Err(Reject::OutOfRange),
             },
             Command::GateProbability(p) => self
                 .filter

@@ -47,6 +47,8 @@ pub struct Counters {
     /// Ticks run without an IMU sample ([`FlightApp::tick_without_imu`]: no
     /// data-ready edge, the board's timer ran the tick).
     pub imu_missing: u32,
+    /// Sun readings the gyro-less mode refused as false ([`crate::gyroless`]).
+    pub false_sun: crate::gyroless::FalseSun,
 }
 
 /// What the board knows of its own start: set once at boot

@@ -3,6 +3,8 @@
 //! - [`app`]: the 20 Hz tick driven by the IMU's data-ready sample, the modes, the
 //!   sensor scheduling, the filter's start and restart, the GPS and command links and
 //!   the telemetry.
+//! - [`gyroless`]: attitude, rate and B-dot without the gyro (QUEST with its
+//!   covariance on each set of directions, false-Sun checks that need no attitude).
 //! - [`gps_setup`]: the GPS receiver taken from its factory state (9 600 baud, no
 //!   logs) to the flight baud and its 1 Hz BESTXYZB log, again whenever the logs stop.
 //! - [`ports`]: what the application needs of its sensors, implemented for the
@@ -25,6 +27,7 @@
 
 pub mod app;
 pub mod gps_setup;
+pub mod gyroless;
 pub mod health;
 pub mod link;
 pub mod ports;

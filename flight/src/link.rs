@@ -81,6 +81,10 @@ pub enum Mode {
     Coarse = 2,
     /// Star tracker fused.
     Fine = 3,
+    /// The gyro gives no samples: attitude from each set of directions, rate from
+    /// successive attitudes or the field ([`crate::gyroless`]). Entered by the
+    /// application only; a set-mode command naming it is refused.
+    GyroLess = 4,
 }
 
 impl Mode {
@@ -92,6 +96,7 @@ impl Mode {
             1 => Some(Mode::WaitImu),
             2 => Some(Mode::Coarse),
             3 => Some(Mode::Fine),
+            4 => Some(Mode::GyroLess),
             _ => None,
         }
     }
@@ -275,15 +280,39 @@ pub struct AttitudeTm {
     pub rate_rad_s: [f32; 3],
     /// β̂, rad/s.
     pub bias_rad_s: [f32; 3],
-    /// 1σ: attitude rad ×3 (body axes), bias rad/s ×3.
+    /// 1σ: attitude rad ×3 (body axes), bias rad/s ×3. In `GyroLess` the attitude's
+    /// is the solution's; the bias is the filter's last estimate, kept for its restart,
+    /// with σ 0 (not estimated).
     pub sigma: [f32; 6],
-    /// Mode.
+    /// 1σ of `rate_rad_s` per body axis, rad/s: the bias's while the filter runs.
+    pub rate_sigma_rad_s: [f32; 3],
+    /// dB/dt in body axes, T/s (the magnetometer's, in every mode; 0 until
+    /// [`crate::gyroless::BDOT_MIN_SAMPLES`] readings in a row; flag bit 4).
+    pub bdot_t_s: [f32; 3],
+    /// Mode: which estimator produced `q` (the filter in `Coarse` and `Fine`, the
+    /// gyro-less solution in `GyroLess`).
     pub mode: Mode,
-    /// Bit 0 initialised, bit 1 re-initialisation requested.
+    /// Bit 0 filter initialised, bit 1 re-initialisation requested, bit 2 `q` is a
+    /// gyro-less solution (in `GyroLess`; clear: attitude unknown), bit 3 the rate is
+    /// only its part across the field (from B-dot), bit 4 `bdot_t_s` valid.
     pub flags: u8,
 }
 
-const ATTITUDE_LEN: usize = 8 + 16 + 12 + 12 + 24 + 2;
+/// [`AttitudeTm::flags`] bits.
+pub mod attitude_flags {
+    /// The filter is initialised.
+    pub const INITIALISED: u8 = 1;
+    /// The filter asked to be initialised again.
+    pub const REINIT_REQUESTED: u8 = 1 << 1;
+    /// The attitude is a gyro-less solution.
+    pub const GYROLESS_ATTITUDE: u8 = 1 << 2;
+    /// The rate is only its part across the field.
+    pub const RATE_ACROSS_FIELD: u8 = 1 << 3;
+    /// B-dot is valid.
+    pub const BDOT_VALID: u8 = 1 << 4;
+}
+
+const ATTITUDE_LEN: usize = 8 + 16 + 12 + 12 + 24 + 12 + 12 + 2;
 
 /// Big-endian field writer.
 struct Put<'a> {
@@ -346,6 +375,8 @@ impl AttitudeTm {
         p.f32s(&self.rate_rad_s);
         p.f32s(&self.bias_rad_s);
         p.f32s(&self.sigma);
+        p.f32s(&self.rate_sigma_rad_s);
+        p.f32s(&self.bdot_t_s);
         p.bytes(&[self.mode as u8, self.flags]);
     }
 
@@ -361,6 +392,8 @@ impl AttitudeTm {
         let rate_rad_s = g.f32s();
         let bias_rad_s = g.f32s();
         let sigma = g.f32s();
+        let rate_sigma_rad_s = g.f32s();
+        let bdot_t_s = g.f32s();
         let [mode, flags] = g.take();
         Some(AttitudeTm {
             t_us,
@@ -368,6 +401,8 @@ impl AttitudeTm {
             rate_rad_s,
             bias_rad_s,
             sigma,
+            rate_sigma_rad_s,
+            bdot_t_s,
             mode: Mode::from_code(mode)?,
             flags,
         })
@@ -760,6 +795,7 @@ pub fn parse_payload(apid: u16, data: &[u8]) -> Result<Command, Reject> {
             need(1)?;
             let [m] = g.take();
             Mode::from_code(m)
+                .filter(|m| *m != Mode::GyroLess)
                 .map(Command::SetMode)
                 .ok_or(Reject::OutOfRange)
         }
@@ -978,7 +1014,7 @@ impl SecurityTm {
 }
 
 /// Counters in the status packet.
-const COUNTERS: usize = 19;
+const COUNTERS: usize = 22;
 
 impl Status {
     fn counter_list(c: &Counters) -> [u32; COUNTERS] {
@@ -1002,6 +1038,9 @@ impl Status {
             c.gps_bytes,
             c.gps_config_attempts,
             c.imu_missing,
+            c.false_sun.field_angle,
+            c.false_sun.pair,
+            c.false_sun.residual,
         ]
     }
 
@@ -1107,6 +1146,11 @@ impl Status {
                 gps_bytes: c[16],
                 gps_config_attempts: c[17],
                 imu_missing: c[18],
+                false_sun: crate::gyroless::FalseSun {
+                    field_angle: c[19],
+                    pair: c[20],
+                    residual: c[21],
+                },
             },
         })
     }

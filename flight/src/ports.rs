@@ -10,8 +10,8 @@ use embedded_hal::spi::SpiDevice;
 use embedded_io::{Read, ReadReady, Write};
 use sensor_drivers::Error;
 use sensor_drivers::adis16405::{
-    Adis16405, Calibration, DataReadyPin, GyroRange, Ready, Sample, TimeBase, Timing, Unverified,
-    register,
+    Adis16405, Calibration, DataReadyPin, DiagStat, GyroRange, Ready, Sample, TimeBase, Timing,
+    Unverified, register,
 };
 use sensor_drivers::clock::Clock;
 use sensor_drivers::ss411::{Ss411, SunReading};
@@ -151,8 +151,9 @@ where
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ImuReading {
-    /// Angular rate, body axes, rad/s (bias included).
-    pub gyro_rad_s: [f32; 3],
+    /// Angular rate, body axes, rad/s (bias included); the fault when the device
+    /// flagged its gyros alone (the rest of the sample is good).
+    pub gyro: Result<[f32; 3], Fault>,
     /// Magnetic field, body axes, T (after the on-board calibration).
     pub mag_t: [f32; 3],
 }
@@ -342,16 +343,30 @@ impl<SPI: SpiDevice, D: DelayNs> AdisImu<SPI, D> {
         Ok(())
     }
 
-    /// The checks a sample must pass before the application sees it.
-    fn vet(&mut self, s: &Sample) -> Result<(), Fault> {
+    /// The checks a sample must pass before the application sees it: `Err` refuses
+    /// the whole sample; `Ok(Err)` only its gyro words, when DIAG_STAT flags nothing but
+    /// the gyros' self-test ([`DiagStat::GYRO_SELF_TEST`] and the self-test error bit):
+    /// the magnetometer in the same burst is still good.
+    fn vet(&mut self, s: &Sample) -> Result<Result<[f32; 3], Fault>, Fault> {
         if !s.new_data {
             return Err(Fault::Stale);
         }
+        let gyro_only = DiagStat::GYRO_SELF_TEST | DiagStat::SELF_TEST;
+        let mut gyro = Ok(s.gyro_rad_s);
         if let Some(d) = s.diag.filter(|d| d.any()) {
-            return Err(Fault::Alarm(d.0));
+            if d.0 & !gyro_only != 0 {
+                return Err(Fault::Alarm(d.0));
+            }
+            gyro = Err(Fault::Alarm(d.0));
         }
         if !(SUPPLY_MIN_V..=SUPPLY_MAX_V).contains(&s.supply_v) {
             return Err(Fault::Implausible);
+        }
+        if gyro.is_err() {
+            // The next good gyro sample starts the jump check afresh.
+            self.last_gyro = None;
+            self.jumps_in_row = 0;
+            return Ok(gyro);
         }
         if let Some(last) = self.last_gyro {
             let jump = s.gyro_rad_s.iter().zip(last).any(|(a, b)| {
@@ -365,7 +380,7 @@ impl<SPI: SpiDevice, D: DelayNs> AdisImu<SPI, D> {
         }
         self.jumps_in_row = 0;
         self.last_gyro = Some(s.gyro_rad_s);
-        Ok(())
+        Ok(gyro)
     }
 
     fn configure(imu: &mut Adis16405<SPI, D, Ready>, s: &AdisSetup) -> Result<(), Fault> {
@@ -438,11 +453,11 @@ impl<SPI: SpiDevice, D: DelayNs> Imu for AdisImu<SPI, D> {
             }
         };
         let verdict = self.vet(&s);
-        if verdict.is_err() {
+        if !matches!(verdict, Ok(Ok(_))) {
             self.check_due = true;
         }
-        verdict.map(|()| ImuReading {
-            gyro_rad_s: s.gyro_rad_s,
+        verdict.map(|gyro| ImuReading {
+            gyro,
             mag_t: s.mag_t,
         })
     }

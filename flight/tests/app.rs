@@ -64,9 +64,11 @@ fn config() -> AppConfig {
 /// The last magnetometer calibration the IMU was given: matrix, bias.
 type MagCal = Rc<Cell<Option<([[f32; 3]; 3], [f32; 3])>>>;
 
-/// An IMU that refuses its start-up `start_failures` times, then reads still.
+/// An IMU that refuses its start-up `start_failures` times, then reads still; not
+/// started, it reads nothing (as the driver).
 struct FakeImu {
     start_failures: u32,
+    started: bool,
     read_fails: Rc<Cell<bool>>,
     mag_cal: MagCal,
 }
@@ -77,17 +79,21 @@ impl Imu for FakeImu {
             self.start_failures -= 1;
             return Err(Fault::SelfTest(0x0400));
         }
+        self.started = true;
         Ok(())
     }
     fn set_mag_calibration(&mut self, matrix: [[f32; 3]; 3], bias_t: [f32; 3]) {
         self.mag_cal.set(Some((matrix, bias_t)));
     }
     fn read(&mut self) -> Result<ImuReading, Fault> {
+        if !self.started {
+            return Err(Fault::NotStarted);
+        }
         if self.read_fails.get() {
             return Err(Fault::Bus);
         }
         Ok(ImuReading {
-            gyro_rad_s: [0.0; 3],
+            gyro: Ok([0.0; 3]),
             mag_t: [2e-5, 0.0, 1e-5],
         })
     }
@@ -169,6 +175,7 @@ impl Rig {
             hw: Hardware {
                 imu: FakeImu {
                     start_failures,
+                    started: false,
                     read_fails: imu_fails.clone(),
                     mag_cal: mag_cal.clone(),
                 },
@@ -314,8 +321,16 @@ fn modes_follow_the_imu_and_the_star_tracker() {
     assert!(dot.abs() > 0.999_99, "{q:?}");
 }
 
+/// The angle between two attitudes, rad.
+fn angle_between(a: [f32; 4], b: [f32; 4]) -> f32 {
+    use ekf_core::quat::Quat;
+    let b = Quat::from_array(b).normalized().unwrap();
+    Quat::from_array(a).error_from(&b).norm()
+}
+
 #[test]
-fn imu_faults_send_the_application_back_to_wait_for_it() {
+fn imu_faults_send_the_application_gyroless_and_back() {
+    use flight::link::attitude_flags as flag;
     let mut r = Rig::new(0);
     r.ticks(60);
     assert_eq!(r.app.mode(), Mode::Fine);
@@ -323,12 +338,54 @@ fn imu_faults_send_the_application_back_to_wait_for_it() {
     r.ticks(4);
     assert_eq!(r.app.mode(), Mode::Fine, "four faults are below the limit");
     r.ticks(1);
-    assert_eq!(r.app.mode(), Mode::WaitImu);
+    assert_eq!(r.app.mode(), Mode::GyroLess);
     assert!(!r.app.filter().is_initialised());
+    // The star tracker alone fixes the attitude: each solution is a gyro-less one.
+    r.ticks(80);
+    let at = r.app.attitude_tm(r.now_us());
+    assert_eq!(at.mode, Mode::GyroLess);
+    assert_ne!(at.flags & flag::GYROLESS_ATTITUDE, 0, "{at:?}");
+    assert!(angle_between(at.q, Q_TRUE) < 1e-4, "{at:?}");
+    // The rate from two solutions 2 s apart: the tracker's attitude hardly moves.
+    assert_eq!(at.flags & flag::RATE_ACROSS_FIELD, 0);
+    assert!(at.rate_rad_s.iter().all(|w| w.abs() < 1e-4), "{at:?}");
+    // No magnetometer sample without the IMU: no B-dot.
+    assert_eq!(at.flags & flag::BDOT_VALID, 0);
+    // The IMU back: after GYRO_RETURN_SAMPLES good samples the filter starts again
+    // from the tracker and the mode is Fine within a solution or two.
     r.imu_fails.set(false);
-    r.ticks(40);
+    r.ticks(u64::from(flight::app::GYRO_RETURN_SAMPLES) - 1);
+    assert_eq!(r.app.mode(), Mode::GyroLess);
+    r.ticks(1);
+    assert_eq!(r.app.mode(), Mode::Coarse);
+    r.ticks(50);
     assert_eq!(r.app.mode(), Mode::Fine);
     assert_eq!(r.app.counters().inits, 2);
+    assert_eq!(
+        r.modes(),
+        [
+            Mode::Boot,
+            Mode::WaitImu,
+            Mode::Coarse,
+            Mode::Fine,
+            Mode::GyroLess,
+            Mode::Coarse,
+            Mode::Fine
+        ]
+    );
+}
+
+#[test]
+fn an_imu_that_never_starts_leaves_the_application_gyroless() {
+    let mut r = Rig::new(1000);
+    r.ticks(6);
+    // Boot, then five failed start-ups (the limit).
+    assert_eq!(r.app.mode(), Mode::GyroLess);
+    r.ticks(40);
+    let at = r.app.attitude_tm(r.now_us());
+    assert!(angle_between(at.q, Q_TRUE) < 1e-4, "{at:?}");
+    // It is started again while it does not answer.
+    assert!(r.app.counters().imu_faults > 5);
 }
 
 #[test]
@@ -345,7 +402,7 @@ fn timer_ticks_without_the_imu_keep_the_telemetry_and_count_as_imu_faults() {
     assert_eq!(r.app.mode(), Mode::Fine);
     assert!(r.app.filter().estimate().unwrap().t_us > t_before);
     r.timer_tick();
-    assert_eq!(r.app.mode(), Mode::WaitImu);
+    assert_eq!(r.app.mode(), Mode::GyroLess);
     // Every timer tick sent its attitude packet, and each was counted.
     let attitude = r.ground[before..]
         .iter()
@@ -355,6 +412,7 @@ fn timer_ticks_without_the_imu_keep_the_telemetry_and_count_as_imu_faults() {
     assert_eq!(r.app.counters().imu_missing, 5);
     // In WaitImu the timer tick starts the IMU as a data-ready tick would (the
     // start-up sets up the data-ready output, so it cannot wait for an edge).
+    assert_eq!(r.command(&Command::SetMode(Mode::WaitImu)), Some(0));
     r.timer_tick();
     assert_eq!(r.app.mode(), Mode::Coarse);
     assert_eq!(r.app.counters().imu_missing, 6);

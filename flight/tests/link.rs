@@ -58,8 +58,10 @@ fn attitude_telemetry_round_trips_with_a_ccsds_header() {
         rate_rad_s: [1e-3, -1.1e-3, 2e-4],
         bias_rad_s: [0.01, -0.02, 0.005],
         sigma: [1e-4, 1.1e-4, 1.2e-4, 1e-6, 2e-6, 3e-6],
-        mode: Mode::Fine,
-        flags: 0b01,
+        rate_sigma_rad_s: [1e-6, 2e-6, 3e-6],
+        bdot_t_s: [3e-8, -1e-9, 2.5e-7],
+        mode: Mode::GyroLess,
+        flags: 0b1_1101,
     };
     let mut f = [0u8; MAX_FRAME];
     let n = frame_attitude(&tm, 0x3FFF + 2, &mut f).unwrap();
@@ -73,7 +75,7 @@ fn attitude_telemetry_round_trips_with_a_ccsds_header() {
     assert_eq!(psc & 0x3FFF, 1);
     let data_len = usize::from(u16::from_be_bytes([p[4], p[5]]));
     assert_eq!(data_len + 1, p.len() - 6);
-    assert_eq!(p.len(), 6 + 74 + 2);
+    assert_eq!(p.len(), 6 + 98 + 2);
     // Packet error control: the CRC over the whole packet leaves zero.
     assert_eq!(crc16(&p), 0);
     // The first payload field is the time, big-endian.

@@ -419,6 +419,7 @@ impl Instruments {
         f.silent = imu.silent;
         f.spi_ber = imu.spi_ber;
         f.saturate_deg_s = imu.saturate_deg_s;
+        f.gyro_failed = imu.gyro_failed;
     }
 
     /// What sun sensor `i` sees: the Sun, the Earth's light, its faults.
@@ -641,7 +642,8 @@ impl Instruments {
     }
 
     /// The IMU faults at `t`: a reset starting now, the device silent, a missed
-    /// sample, the interval's jitter, the gyro's clip level, the MISO bit-error rate.
+    /// sample, the interval's jitter, the gyro's clip level, the MISO bit-error rate,
+    /// the gyros failed.
     fn imu_faults(&mut self, t: f64) -> ImuFaults {
         let mut out = ImuFaults::default();
         if self.sc.gyro.sample_jitter_s > 0.0 {
@@ -679,6 +681,7 @@ impl Instruments {
                     );
                 }
                 Fault::SpiBitFlips { ber, .. } => out.spi_ber = out.spi_ber.max(ber),
+                Fault::GyroFailed { .. } => out.gyro_failed = true,
                 _ => {}
             }
         }
@@ -879,6 +882,7 @@ struct ImuFaults {
     jitter_s: f64,
     saturate_deg_s: Option<f64>,
     spi_ber: f64,
+    gyro_failed: bool,
 }
 
 /// A star tracker's body-rate limit: above `limit` (rad/s) the stars smear and it

@@ -35,8 +35,10 @@ fn every_fault_is_survived_counted_and_recovered_from() {
     assert_eq!(row(&rows, "star stuck").rejected, 600);
     // 10° outliers are gated, every one of them.
     assert!(row(&rows, "star outlier 10°").gated >= none.gated + 590);
-    // A dead sun sensor times out at every poll (5 Hz); a blind one is gated.
-    assert_eq!(row(&rows, "sun sensor 1 dead").rejected, 3000);
+    // A dead sun sensor times out at five polls in a row (5 Hz), then is tried once a
+    // second (`SUN_BACKOFF_AFTER`): 5 + 599 over 600 s; a blind one is gated.
+    let dead = row(&rows, "sun sensor 1 dead").rejected;
+    assert!((600..=606).contains(&dead), "{dead}");
     assert!(row(&rows, "sun sensor 1 blind").gated >= none.gated + 2000);
     // A torquer's field or a spike changes the field's strength: refused before the
     // filter (the torquer is on 2 s in 10: 20 % of 600 s at 20 Hz).
@@ -49,6 +51,10 @@ fn every_fault_is_survived_counted_and_recovered_from() {
         step.reinits >= 1 && step.worst_max_error_deg < 1.0,
         "{step:?}"
     );
+    // Failed gyros: the application flies gyro-less, and the filter it starts again
+    // from the gyro-less attitude is inside 3σ within a minute of their return.
+    let gyros = row(&rows, "gyros failed");
+    assert!(gyros.recovery_s <= 60.0, "{gyros:?}");
     // A stuck magnetometer axis does not take the estimate with it.
     let stuck = row(&rows, "mag axis z stuck");
     assert!(stuck.worst_max_error_deg < 2.0, "{stuck:?}");

@@ -68,7 +68,7 @@ fn close(got: [f32; 3], want: [f64; 3]) -> bool {
 fn a_missed_sample_is_stale_not_a_repeat() {
     let (mut imu, feed, log) = imu();
     sample(&feed, RATE);
-    assert!(close(imu.read().expect("fresh").gyro_rad_s, RATE));
+    assert!(close(imu.read().expect("fresh").gyro.expect("gyro"), RATE));
     // No new sample: the burst's ND bits are clear.
     assert_eq!(imu.read(), Err(Fault::Stale));
     sample(&feed, RATE);
@@ -104,7 +104,7 @@ fn a_reset_is_seen_and_the_configuration_written_again() {
         sample(&feed, RATE);
         match imu.read() {
             Ok(r) => {
-                assert!(close(r.gyro_rad_s, RATE), "{r:?}");
+                assert!(close(r.gyro.expect("gyro"), RATE), "{r:?}");
                 good += 1;
             }
             Err(Fault::Alarm(d)) => assert_eq!(d & 1, 1, "supply low {d:#06x}"),
@@ -126,7 +126,7 @@ fn a_reset_between_two_reads_is_found_by_the_periodic_check() {
     for i in 0..40 {
         sample(&feed, RATE);
         match imu.read() {
-            Ok(r) => assert!(i < 25 || close(r.gyro_rad_s, RATE)),
+            Ok(r) => assert!(i < 25 || r.gyro.is_ok_and(|g| close(g, RATE))),
             Err(Fault::ConfigLost) => {
                 lost = Some(i);
                 break;
@@ -170,7 +170,7 @@ fn a_flipped_high_bit_is_refused_and_a_real_change_is_taken() {
         if k < GYRO_JUMP_REBASE {
             assert_eq!(r, Err(Fault::Implausible));
         } else {
-            assert!(close(r.expect("rebased").gyro_rad_s, new));
+            assert!(close(r.expect("rebased").gyro.expect("gyro"), new));
         }
     }
 }
@@ -186,7 +186,7 @@ fn miso_bit_errors_never_pass_a_gross_value() {
             Ok(r) => {
                 ok += 1;
                 // Whatever got through is within the jump limit of the truth.
-                for (g, w) in r.gyro_rad_s.iter().zip(RATE) {
+                for (g, w) in r.gyro.expect("gyro").iter().zip(RATE) {
                     assert!(
                         (f64::from(*g) - w).abs() < 2f64.to_radians() + lsb(),
                         "{r:?}"

@@ -350,7 +350,8 @@ pub fn bench(check: bool) -> Result<(), String> {
             let counted = k.contains(".flight.")
                 || k.contains(".dense.")
                 || k.contains(".augmented.")
-                || k.contains(".command.");
+                || k.contains(".command.")
+                || k.contains(".gyroless.");
             let Some(&is) = now.get(k) else {
                 if counted {
                     failed.push(format!("{k}: no longer measured"));
@@ -414,6 +415,29 @@ fn render_commands(g: &dyn Fn(&str) -> u64) -> String {
             "| {name} | {} | {} |\n",
             g(&format!("m4.command.{key}")),
             g(&format!("m0.command.{key}"))
+        );
+    }
+    s
+}
+
+fn render_gyroless(g: &dyn Fn(&str) -> u64) -> String {
+    let mut s = String::new();
+    s += "\n## Gyro-less attitude\n\n";
+    s += "Instructions of `flight::gyroless::GyroLess::update` on one tick's directions\n";
+    s += "(`ekf-bench/src/gyroless.rs`): the false-Sun checks, QUEST, Shuster's covariance,\n";
+    s += "the residual check and the rate. Means over 32 solutions of each set.\n\n";
+    s += "| directions | Cortex-M4F | Cortex-M0 |\n|---|---:|---:|\n";
+    for (name, key) in [
+        ("a sun sensor and the magnetometer", "sun_mag"),
+        (
+            "both sun sensors, the magnetometer, the star tracker",
+            "full",
+        ),
+    ] {
+        s += &format!(
+            "| {name} | {} | {} |\n",
+            g(&format!("m4.gyroless.{key}")),
+            g(&format!("m0.gyroless.{key}"))
         );
     }
     s
@@ -527,6 +551,7 @@ fn render(m: &BTreeMap<String, u64>) -> String {
         g("m0.sqrt.libm")
     );
     s += &render_commands(&g);
+    s += &render_gyroless(&g);
     s += "\n## Memory\n\n";
     s += "| figure | value |\n|---|---:|\n";
     s += &format!(

@@ -1,7 +1,8 @@
 //! `cargo xtask qemu-flight`: the release flight image — the binary that is flashed,
-//! not a variant — booted on QEMU's netduinoplus2 (STM32F405) for 30 s of board time,
-//! its USART1 telemetry decoded with the ground's decoder (`flight::link`) and its
-//! USART3 output read as the GPS receiver would.
+//! not a variant — booted on QEMU's netduinoplus2 (STM32F405) for 30 s of board time
+//! (Boot, WaitImu, then GyroLess once the IMU start-up has failed `imu_fault_limit`
+//! times), its USART1 telemetry decoded with the ground's decoder (`flight::link`) and
+//! its USART3 output read as the GPS receiver would.
 //!
 //! QEMU's STM32F405 has no crystal or PLL that ever reports ready, no IMU on SPI2 and
 //! no GPS receiver, so the image must show the ways down it was built with: the clock
@@ -204,9 +205,11 @@ fn stack(elf: &Path, ram: &[u8], vt: &[u8]) -> Result<(u32, u32, u32), String> {
 fn check(seen: &Seen, gps: &[u8]) -> Vec<String> {
     let mut bad = Vec::new();
     let modes: Vec<Mode> = seen.modes.iter().map(|&(_, m)| m).collect();
-    if modes != [Mode::Boot, Mode::WaitImu] {
+    // No IMU on QEMU's SPI: the start-up fails until `imu_fault_limit` failures in a
+    // row send the application gyro-less (with no sensors answering, attitude unknown).
+    if modes != [Mode::Boot, Mode::WaitImu, Mode::GyroLess] {
         bad.push(format!(
-            "modes {modes:?}, expected Boot then WaitImu (no IMU on SPI)"
+            "modes {modes:?}, expected Boot, WaitImu, then GyroLess (no IMU on SPI)"
         ));
     }
     if seen.backwards > 0 {
@@ -229,9 +232,18 @@ fn check(seen: &Seen, gps: &[u8]) -> Vec<String> {
             st.len()
         ));
     }
+    // The first two seconds of GyroLess poll the absent sun sensors until they back
+    // off (`SUN_BACKOFF_AFTER` failed exchanges, each with its time-outs): ticks run
+    // long there; after it the tick keeps its 50 ms.
+    let gyroless_from = seen
+        .modes
+        .iter()
+        .find(|&&(_, m)| m == Mode::GyroLess)
+        .map_or(u64::MAX, |&(t, _)| t);
     for w in st.windows(2) {
         let dt = (w[1].0 - w[0].0) as f64 * 1e-6;
-        if (dt - 1.0).abs() > 0.06 {
+        let backing_off = (gyroless_from..gyroless_from + 2_000_000).contains(&w[1].0);
+        if (dt - 1.0).abs() > 0.06 && !backing_off {
             bad.push(format!("status packets {dt:.3} s apart at {} µs", w[1].0));
             break;
         }
@@ -294,11 +306,13 @@ fn section(sp: u32, region: u32, used: u32, worst_tick_us: u32, step: u64) -> St
     format!(
         "{BEGIN}\n## Flight image\n\n\
          Written by `cargo xtask qemu-flight --write`: the release flight image booted on \
-         QEMU's netduinoplus2 for 30 s of board time (Boot, then WaitImu on the timer \
-         tick: QEMU has no IMU), its stack painted at reset by cortex-m-rt and read back \
-         through the QEMU monitor. The run reaches neither the filter nor the NSP \
-         drivers; a filter step needs {step} B more on Cortex-M4F (the worst stack of a \
-         step, above), well inside the margin.\n\n\
+         QEMU's netduinoplus2 for 30 s of board time (Boot, WaitImu on the timer tick, \
+         then GyroLess after 20 failed IMU start-ups: QEMU has no IMU), its stack painted \
+         at reset by cortex-m-rt and read back through the QEMU monitor. The run reaches \
+         the NSP drivers (no sensor answers: every exchange times out, and the longest \
+         tick is the first gyro-less ones' sun-sensor polls before they back off) but not \
+         the filter; a filter step needs {step} B more on Cortex-M4F (the worst stack of \
+         a step, above), well inside the margin.\n\n\
          | | |\n|---|---|\n\
          | initial stack pointer | `{sp:#010x}` (top of SRAM) |\n\
          | stack region (`_stack_end`..`_stack_start`) | {region} B |\n\

@@ -2,7 +2,8 @@
 //! (IMU samples and star-tracker solutions of any value, NaN and infinity included,
 //! at any time step), GPS bytes, raw uplink bytes and authenticated commands of any
 //! payload. Nothing may panic, and the filter's estimate, whenever there is one, stays
-//! finite with a unit quaternion and a finite covariance.
+//! finite with a unit quaternion and a finite covariance, and the gyro-less mode's
+//! telemetry finite.
 #![no_main]
 
 use ekf_core::FilterConfig;
@@ -119,8 +120,14 @@ fuzz_target!(|data: &[u8]| {
                 // A tick, after a step of 1 µs to ~13 s.
                 let dt = u64::from(s.u8().unwrap_or(0)) * 50_000 + 1;
                 now_us = now_us.saturating_add(dt);
+                // A NaN first gyro word stands for a sample whose gyros the device
+                // flagged (the gyro-less mode's input); the rest of it is still read.
                 hw.imu.0 = s.f32s::<6>().map(|v| ImuReading {
-                    gyro_rad_s: [v[0], v[1], v[2]],
+                    gyro: if v[0].is_nan() {
+                        Err(Fault::Alarm(0x1C20))
+                    } else {
+                        Ok([v[0], v[1], v[2]])
+                    },
                     mag_t: [v[3], v[4], v[5]],
                 });
                 if op % 5 == 1 {
@@ -153,6 +160,20 @@ fuzz_target!(|data: &[u8]| {
                         .covariance()
                         .expect("an estimate has a covariance");
                     assert!(p.iter().flatten().all(|x| x.is_finite()));
+                }
+                // Gyro-less telemetry: every number finite, a unit quaternion when the
+                // attitude is known.
+                let at = app.attitude_tm(now_us);
+                if at.mode == flight::link::Mode::GyroLess {
+                    let fields = at.q.iter().chain(&at.rate_rad_s).chain(&at.bias_rad_s);
+                    let more = at
+                        .sigma
+                        .iter()
+                        .chain(&at.rate_sigma_rad_s)
+                        .chain(&at.bdot_t_s);
+                    assert!(fields.chain(more).all(|x| x.is_finite()), "{at:?}");
+                    let n: f32 = at.q.iter().map(|x| x * x).sum();
+                    assert!((n - 1.0).abs() < 1e-3, "{at:?}");
                 }
             }
             2 => {

@@ -88,11 +88,9 @@ fuzz_target!(|data: &[u8]| {
         }
         for _ in 0..40 {
             if let Ok(r) = imu.read() {
-                assert!(
-                    r.gyro_rad_s
-                        .iter()
-                        .all(|g| g.is_finite() && g.abs() <= full_scale)
-                );
+                if let Ok(g) = r.gyro {
+                    assert!(g.iter().all(|g| g.is_finite() && g.abs() <= full_scale));
+                }
                 assert!(r.mag_t.iter().all(|m| m.is_finite()));
             }
         }

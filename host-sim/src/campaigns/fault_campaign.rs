@@ -254,6 +254,15 @@ fn gyro_and_bus_cases(d: f64) -> Vec<Case> {
                 step_deg_s: [0.1, -0.1, 0.05],
             },
         ),
+        // The filter stops and the application flies gyro-less (its attitude is
+        // scored by tests/gyroless.rs); the row times the filter's return.
+        w(
+            "gyros failed",
+            Fault::GyroFailed {
+                start_s: a,
+                duration_s: d,
+            },
+        ),
         w(
             "NSP bit errors 1e-4",
             Fault::UartBitFlips {

@@ -11,6 +11,7 @@
 //! ([`run`]) or the release firmware under QEMU ([`crate::spacecraft::pil`]); [`fly`] is the same
 //! loop for both.
 
+pub mod gyroless;
 pub mod metrics;
 pub mod record;
 
@@ -306,6 +307,10 @@ struct Tally {
     /// Error of the position the application believed, per UTC day of the run: sum of
     /// squares, count, largest (m², -, m).
     position: Vec<(f64, u64, f64)>,
+    /// The gyro-less packets scored.
+    gyroless: gyroless::GyroLessTally,
+    /// Each mode the attitude packets reported, from the step it was first seen.
+    modes: Vec<(f64, flight::link::Mode)>,
 }
 
 /// Fly `craft` through the truth for its steps and score it.
@@ -387,6 +392,12 @@ pub fn fly(
             correction: correction.as_ref(),
         };
         tally.score(sc, &step, (&world, &inst, &ground), observer.as_deref_mut());
+        if let Some(a) = ground.attitude.filter(|a| a.t_us == us(t)) {
+            tally.gyroless.step(&world, &a);
+            if tally.modes.last().is_none_or(|m| m.1 != a.mode) {
+                tally.modes.push((t, a.mode));
+            }
+        }
         if let Some((gps_s, r)) = craft.believed_position() {
             // The truth at the references' time (within a tick of now).
             let dt = gps_s - world.gps_s();
@@ -762,6 +773,17 @@ fn summarize(
                 day: day as u32,
                 rms_m: (d.0 / d.1 as f64).sqrt(),
                 max_m: d.2,
+            })
+            .collect(),
+        gyroless: tally
+            .gyroless
+            .summary(ground.status.map(|s| s.counters.false_sun)),
+        modes: tally
+            .modes
+            .iter()
+            .map(|&(t_s, m)| crate::run::record::ModeChange {
+                t_s,
+                mode: format!("{m:?}"),
             })
             .collect(),
         wall_s: wall,

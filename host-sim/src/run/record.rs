@@ -119,6 +119,12 @@ pub struct Summary {
     /// GPS, state vector or TLE) against the truth, per day of the run.
     #[serde(default)]
     pub believed_position_error: Vec<PositionError>,
+    /// The gyro-less mode's attitude, rate and false-Sun figures, when it flew.
+    #[serde(default)]
+    pub gyroless: Option<crate::run::gyroless::GyroLessSummary>,
+    /// Each mode the attitude telemetry reported, from the step it was first seen.
+    #[serde(default)]
+    pub modes: Vec<ModeChange>,
     /// Wall time of the closed loop, s.
     pub wall_s: f64,
     /// Simulated seconds per wall second.
@@ -280,6 +286,15 @@ pub struct MeasRow {
     pub n: usize,
     /// Reference vector, if any.
     pub r: Option<[f64; 3]>,
+}
+
+/// A mode the attitude telemetry reported, from run time `t_s`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModeChange {
+    /// Run time, s.
+    pub t_s: f64,
+    /// The mode (`Boot`, `WaitImu`, `Coarse`, `Fine`, `GyroLess`).
+    pub mode: String,
 }
 
 /// One row of `estimate.csv`.

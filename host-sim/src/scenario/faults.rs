@@ -24,6 +24,7 @@
 //! | `mcu_reset` | the flight computer (the MCU alone) resets at the start and is held in reset for `duration_s`: no ticks and no telemetry, the bytes sent to it lost; then the application, its drivers and the board's UARTs start again from their power-on state, while the sensors keep theirs (the ADIS16405 its registers and sample mode, the GPS receiver its configuration) |
 //! | `imu_missed_ready` | each ADIS16405 sample is missed with probability `probability` (the burst has no new-data bit) |
 //! | `imu_jitter` | each sample's interval ends `sigma_s` (1σ, Gaussian, clipped at 3σ) off the tick |
+//! | `gyro_failed` | the ADIS16405's three gyros fail and the device reports it: every output word carries EA and DIAG_STAT reads the gyro self-test failures (bits 12:10) and the self-test error (bit 5), as its self-test would find them; the gyro words read 0, the rest of the sample stays good (a simplification: the part only sets those bits after a self-test, so a flight computer would run one on the first sample it doubts) |
 //! | `gyro_saturation` | the gyro's sensing element clips at `limit_deg_s` and flags over-range (DIAG_STAT bit 4) |
 //! | `spi_bit_flips` | every byte the ADIS16405 sends has each bit flipped with probability `ber` |
 //! | `sun_albedo` | SS-411 `sensor` sees the sunlit Earth as a second source: its reading is the centroid of the Sun and the nadir direction, the Earth weighted `ratio` (when the nadir is inside the field of view; alone in eclipse) |
@@ -219,6 +220,13 @@ pub enum Fault {
         /// 1σ offset of each sample interval's end, s.
         sigma_s: f64,
     },
+    /// The gyros failed, flagged by the device.
+    GyroFailed {
+        /// Start, s.
+        start_s: f64,
+        /// Duration, s.
+        duration_s: f64,
+    },
     /// A gyro clipping below the rates flown.
     GyroSaturation {
         /// Start, s.
@@ -306,6 +314,7 @@ impl Fault {
             McuReset,
             ImuMissedReady,
             ImuJitter,
+            GyroFailed,
             GyroSaturation,
             SpiBitFlips,
             SunAlbedo,
@@ -357,6 +366,7 @@ impl Fault {
             Fault::McuReset { .. } => "mcu_reset",
             Fault::ImuMissedReady { .. } => "imu_missed_ready",
             Fault::ImuJitter { .. } => "imu_jitter",
+            Fault::GyroFailed { .. } => "gyro_failed",
             Fault::GyroSaturation { .. } => "gyro_saturation",
             Fault::SpiBitFlips { .. } => "spi_bit_flips",
             Fault::SunAlbedo { .. } => "sun_albedo",

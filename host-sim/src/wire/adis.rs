@@ -57,6 +57,9 @@ pub struct AdisFeed {
     /// The sensing element's range, °/s, when below the configured one: rates beyond
     /// it are clipped and flagged over-range.
     pub saturate_deg_s: Option<f64>,
+    /// The gyros have failed: their words read 0 and DIAG_STAT flags their self-test
+    /// failures (bits 12:10) and the self-test error (bit 5) on every sample.
+    pub gyro_failed: bool,
     /// The Bartlett filter's size B as configured now (SENS_AVG bits 2:0, 2^B taps per
     /// stage), kept up to date by the device for the simulator's internal-sampling
     /// gyro model.
@@ -206,7 +209,19 @@ impl AdisDevice {
             (nd, f.inputs)
         };
         let lsb = self.gyro_lsb_deg_s();
-        let sat = self.feed.borrow().saturate_deg_s;
+        let (sat, failed) = {
+            let f = self.feed.borrow();
+            (f.saturate_deg_s, f.gyro_failed)
+        };
+        let i = if failed {
+            self.regs[DIAG_STAT / 2] |= (0b111 << 10) | (1 << 5);
+            AdisInputs {
+                gyro_rad_s: [0.0; 3],
+                ..i
+            }
+        } else {
+            i
+        };
         let range = self.gyro_range_deg_s().min(sat.unwrap_or(f64::INFINITY));
         if i.gyro_rad_s.iter().any(|g| g.to_degrees().abs() > range) {
             self.regs[DIAG_STAT / 2] |= 1 << 4;
