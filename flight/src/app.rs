@@ -131,8 +131,10 @@ pub const STAR_CONSISTENT_RAD: f32 = 0.5 * core::f32::consts::PI / 180.0;
 pub const GYRO_RETURN_SAMPLES: u16 = 20;
 
 /// Failed exchanges in a row after which a sun sensor is polled once a second only,
-/// until it answers again.
-pub const SUN_BACKOFF_AFTER: u8 = 5;
+/// until it answers again (5 s of polls at 5 Hz: far longer than a run of bus errors
+/// or late replies makes — a sensor skipped on a busy bus changes which exchange a
+/// late reply lands in — and short beside a sensor that has died).
+pub const SUN_BACKOFF_AFTER: u8 = 25;
 
 /// What one tick did, for the board's timing and the simulator's metrics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -731,8 +733,11 @@ impl<const H: usize> FlightApp<H> {
         self.pending_sun.clear();
         if self.gyro_good_in_row >= GYRO_RETURN_SAMPLES {
             // The filter starts from the gyro-less attitude (checked against false
-            // Suns, and the tracker's when it flies), with P₀; else from the next fix.
-            if let Some((q, _)) = self.gyroless.report(now_us).attitude
+            // Suns, and the tracker's when it flies) when P₀ covers its σ; else from
+            // the next fix.
+            let p0 = self.filter.config().initial_sigma.attitude_rad;
+            if let Some((q, sigma)) = self.gyroless.report(now_us).attitude
+                && sigma.iter().all(|s| *s <= p0)
                 && self.filter.init(q, self.bias_hint, now_us).is_ok()
             {
                 self.counters.inits = self.counters.inits.wrapping_add(1);

@@ -1,16 +1,22 @@
 //! Attitude without the gyro: what the application flies on when the IMU's gyro gives
 //! no samples (mode [`crate::link::Mode::GyroLess`]; flight/README.md, "Gyro-less mode").
 //!
-//! - **Attitude** from each set of directions measured together — the sun sensors, the
-//!   magnetometer and the star tracker's three axes — by QUEST, with Shuster's
-//!   covariance ([`ekf_core::init::quest_covariance`]). Between sets the last solution
-//!   is carried forward on the rate below for at most [`HOLD_S`], and a new set whose
-//!   covariance is larger than the carried one's (the sun sensors and the field between
-//!   two star solutions) does not replace it; after that, or when
-//!   the directions leave a rotation unobserved (one direction only: the magnetometer in
+//! - **Attitude** from each set of directions measured together — the sun sensors and
+//!   the magnetometer on a tick — by QUEST, with Shuster's covariance
+//!   ([`ekf_core::init::quest_covariance`]), and from each star solution on its own at its
+//!   image time (the tracker's three axes, weighted so that their information is its
+//!   1/σ² about each axis: no rate is needed to carry it to a tick). Between solutions
+//!   the last one is carried on the rate below (once there is one) for at most
+//!   [`HOLD_S`], its σ growing by the rate's σ times the time; a new set whose covariance
+//!   is larger than the carried one's (the sun sensors and the field between two star
+//!   solutions) does not replace it. Without a solution to carry, or when the
+//!   directions leave a rotation unobserved (one direction only: the magnetometer in
 //!   eclipse without a star tracker), the attitude is unknown.
-//! - **Rate** from two solutions at least [`RATE_BASELINE_S`] apart; without them, the
-//!   part across the field from the field's rate of change, `ω⊥ = b × (A ṙ − ḃ) / |b|²`
+//! - **Rate** from two solutions at least [`RATE_BASELINE_S`] apart, its σ from
+//!   theirs and from how far it moved since the last rate beyond what their noise
+//!   explains (a tumble turns the rate in body axes faster than any baseline can
+//!   follow), so the first rate is only compared with, not used; without them, the part
+//!   across the field from the field's rate of change, `ω⊥ = b × (A ṙ − ḃ) / |b|²`
 //!   (`ḃ` in body axes, `ṙ` of the reference field; the `A ṙ` term only while the
 //!   attitude is known).
 //! - **B-dot**: `ḃ`, dB/dt in body axes, the least-squares slope of the last
@@ -20,9 +26,10 @@
 //!   converged filter would refuse; here nothing holds an estimate, so a sun reading must
 //!   first pass checks that need no attitude — the angle between it and the field
 //!   against the angle between the Sun and field references ([`SUN_FIELD_GATE`]), and
-//!   the two sun sensors' agreement ([`SUN_PAIR_GATE`]) — and then, when the rest of the
-//!   set fixes the attitude without it, its residual against that solution
-//!   ([`RESIDUAL_GATE`]). A reading in the predicted eclipse never gets here (the
+//!   the two sun sensors' agreement ([`SUN_PAIR_GATE`]) — and then its residual
+//!   ([`RESIDUAL_GATE`]) against the attitude carried to its tick (a star solution's,
+//!   typically) or, without one, against the rest of its set when that fixes the
+//!   attitude alone. A reading in the predicted eclipse never gets here (the
 //!   application drops it). Each refusal is counted ([`FalseSun`]).
 
 use ekf_core::init::{WeightedPair, quest, quest_covariance};
@@ -40,9 +47,6 @@ pub const BDOT_MIN_SAMPLES: usize = 10;
 pub const RATE_BASELINE_S: f32 = 2.0;
 /// Longest time a solution is carried forward on the rate, s.
 pub const HOLD_S: f32 = 2.0;
-/// The rate's 1σ per axis assumed before two solutions have given one, rad/s (1 °/s:
-/// a star solution tagged 50 ms before the tick then counts 0.05° less accurate).
-pub const RATE_UNKNOWN_RAD_S: f32 = core::f32::consts::PI / 180.0;
 /// A sun reading is refused when its angle to the measured field differs from the
 /// references' Sun–field angle by more than this many 1σ of the difference (`σ² = σ_sun²
 /// + σ_field²`, the in-plane error of each direction): 0.27 % of good readings.
@@ -126,6 +130,8 @@ pub struct GyroLess {
     anchor: Option<Solution>,
     /// Rate and its 1σ, body axes, rad/s, and the time of the later solution.
     rate: Option<(Vec3, Vec3, u64)>,
+    /// The last rate taken from two solutions, whether or not yet trusted.
+    last_rate: Option<Vec3>,
     false_sun: FalseSun,
 }
 
@@ -235,6 +241,19 @@ impl GyroLess {
         mag: Option<&VectorMeasurement>,
         star: Option<&StarMeasurement>,
     ) -> Option<Solution> {
+        // The star solution on its own, at its image time: it needs no rate to be
+        // carried to the tick, and fixes the attitude alone.
+        let mut out = star.and_then(|s| {
+            let (q, p) = solve(&star_obs(cfg, s))?;
+            let sol = Solution {
+                t_us: s.t_us,
+                q,
+                p,
+                sensors: used::STAR,
+            };
+            self.accept(sol);
+            Some(sol)
+        });
         let mut sun: heapless::Vec<Obs, 2> = heapless::Vec::new();
         for m in suns.iter().take(2) {
             let bit = if m.slot == 1 { used::SUN2 } else { used::SUN1 };
@@ -244,25 +263,36 @@ impl GyroLess {
         }
         let mag = mag.and_then(|m| vector_obs(cfg, m, used::MAG));
         self.check_suns(&mut sun, mag.as_ref());
+        self.check_against_carried(&mut sun, t_us);
         let mut set: heapless::Vec<Obs, 6> = heapless::Vec::new();
         for o in sun.iter().chain(mag.iter()) {
             let _ = set.push(*o);
         }
-        if let Some(s) = star {
-            for o in self.star_obs(cfg, s, t_us) {
-                let _ = set.push(o);
-            }
+        if let Some((q, p)) = self.solve_checked(&mut set) {
+            let sol = Solution {
+                t_us,
+                q,
+                p,
+                sensors: set.iter().fold(0, |a, o| a | o.sensor),
+            };
+            self.accept(sol);
+            out = Some(sol);
         }
-        let (q, p) = self.solve_checked(&mut set)?;
-        let sensors = set.iter().fold(0, |a, o| a | o.sensor);
-        let sol = Solution {
-            t_us,
-            q,
-            p,
-            sensors,
+        out
+    }
+
+    /// The residual check of the sun readings against the attitude carried to `t_us`
+    /// (a star solution's, typically), when there is one: the sets it comes from do
+    /// not include these readings.
+    fn check_against_carried(&mut self, sun: &mut heapless::Vec<Obs, 2>, t_us: u64) {
+        let Some((q, sigma)) = self.carried(t_us) else {
+            return;
         };
-        self.accept(sol);
-        Some(sol)
+        let a = q.attitude_matrix();
+        let before = sun.len();
+        sun.retain(|o| angle(&o.b, &(a * o.r)) <= RESIDUAL_GATE * libm::hypotf(o.sigma, sigma));
+        let refused = (before - sun.len()) as u32;
+        self.false_sun.residual = self.false_sun.residual.wrapping_add(refused);
     }
 
     /// The attitude-free checks on the sun readings against the measured field `mag`.
@@ -298,49 +328,6 @@ impl GyroLess {
         }
     }
 
-    /// The star solution as three directions at `t_us`: the tracker's axes, carried
-    /// from the image time on the rate, weighted so their information is the tracker's
-    /// (1/σ² about each of its axes).
-    fn star_obs(
-        &self,
-        cfg: &FilterConfig,
-        s: &StarMeasurement,
-        t_us: u64,
-    ) -> heapless::Vec<Obs, 3> {
-        let mut out = heapless::Vec::new();
-        let Some(q_t) = Quat::from_array(s.q_eci_to_tracker).normalized() else {
-            return out;
-        };
-        let c = mat3_from_rows(&cfg.star.dcm_body_to_tracker);
-        let dt = if t_us >= s.t_us {
-            secs(t_us, s.t_us)
-        } else {
-            -secs(s.t_us, t_us)
-        };
-        let (w, sw) = match self.rate {
-            Some((w, sw, _)) => (w, sw.max()),
-            None => (Vec3::zeros(), RATE_UNKNOWN_RAD_S),
-        };
-        let carry = Quat::from_rotation_vector(&(w * dt)).attitude_matrix();
-        let a_body = carry * c.transpose() * q_t.attitude_matrix();
-        let extra = (sw * dt) * (sw * dt);
-        let info: [f32; 3] =
-            core::array::from_fn(|j| 1.0 / (cfg.star.sigma_rad[j] * cfg.star.sigma_rad[j] + extra));
-        let total = info[0] + info[1] + info[2];
-        for j in 0..3 {
-            // w_j with Σ_{k≠j} w_k = info_j: w_j = (Σ info)/2 − info_j.
-            let wj = (0.5 * total - info[j]).max(1e-6 * total);
-            let b = c.row(j).transpose();
-            let _ = out.push(Obs {
-                b,
-                r: a_body.transpose() * b,
-                sigma: 1.0 / libm::sqrtf(wj),
-                sensor: used::STAR,
-            });
-        }
-        out
-    }
-
     /// QUEST on `set`; then, when the rest of the set fixes the attitude without it,
     /// the sun reading with the largest residual is refused if that exceeds
     /// [`RESIDUAL_GATE`], and the set solved again.
@@ -372,6 +359,35 @@ impl GyroLess {
         }
     }
 
+    /// The last solution carried to `t_us` on the rate, and the largest 1σ of its axes;
+    /// `None` past [`HOLD_S`], or past its own tick without a rate.
+    fn carried(&self, t_us: u64) -> Option<(Quat, f32)> {
+        let s = self.solution?;
+        let dt = secs(t_us, s.t_us);
+        let (w, sw) = match self.rate_at(t_us) {
+            Some(r) => r,
+            None if dt > 0.0 => return None,
+            None => (Vec3::zeros(), 0.0),
+        };
+        if dt > HOLD_S {
+            return None;
+        }
+        let q = Quat::from_rotation_vector(&(w * dt))
+            .mul(&s.q)
+            .normalized()?
+            .canonical();
+        let big = (0..3).fold(0.0f32, |m, i| m.max(s.p[(i, i)]));
+        Some((q, carried_sigma(big, sw, dt)))
+    }
+
+    /// The rate and the largest of its per-axis σ, while it is no older than two
+    /// baselines at `t_us`.
+    fn rate_at(&self, t_us: u64) -> Option<(Vec3, f32)> {
+        self.rate
+            .filter(|(_, _, t)| secs(t_us, *t) <= 2.0 * RATE_BASELINE_S)
+            .map(|(w, sw, _)| (w, sw.max()))
+    }
+
     /// The last solution carried to `t_us` on the rate: its covariance's trace, rad².
     fn carried_trace(&self, t_us: u64) -> Option<f32> {
         let s = self.solution?;
@@ -379,7 +395,11 @@ impl GyroLess {
         if dt > HOLD_S {
             return None;
         }
-        let sw = self.rate.map_or(RATE_UNKNOWN_RAD_S, |(_, sw, _)| sw.max());
+        let sw = match self.rate_at(t_us) {
+            Some((_, sw)) => sw,
+            None if dt > 0.0 => return None,
+            None => 0.0,
+        };
         Some(
             (0..3)
                 .map(|i| {
@@ -405,10 +425,26 @@ impl GyroLess {
                 let dt = secs(sol.t_us, a.t_us);
                 if dt >= RATE_BASELINE_S {
                     if dt <= 2.0 * RATE_BASELINE_S {
-                        let w = sol.q.error_from(&a.q) / dt;
-                        let sw =
-                            Vec3::from_fn(|i, _| libm::sqrtf(sol.p[(i, i)] + a.p[(i, i)]) / dt);
-                        self.rate = Some((w, sw, sol.t_us));
+                        let w = rotation_vector(&sol.q.mul(&a.q.inverse())) / dt;
+                        // The rate is an average over the baseline: how far it moved
+                        // since the last one (a tumble's nutation turns it in body
+                        // axes) counts in its σ, with the solutions' own noise.
+                        let noise = Vec3::from_fn(|i, _| (sol.p[(i, i)] + a.p[(i, i)]) / (dt * dt));
+                        // The first rate has nothing to be compared with: it only
+                        // starts the comparison, and carries nothing.
+                        if let Some(w0) = self.last_rate {
+                            // A change the two rates' own noise explains (χ²(3) at
+                            // 0.99, 11.34, of their summed per-axis variance) is none.
+                            let d2 = (w - w0).norm_squared();
+                            let moved2 = if d2 > 11.34 * 2.0 * noise.sum() / 3.0 {
+                                d2
+                            } else {
+                                0.0
+                            };
+                            let sw = noise.map(|n| libm::sqrtf(n + moved2));
+                            self.rate = Some((w, sw, sol.t_us));
+                        }
+                        self.last_rate = Some(w);
                     }
                     self.anchor = Some(sol);
                 }
@@ -425,18 +461,10 @@ impl GyroLess {
         let rate_fresh = self
             .rate
             .filter(|(_, _, t)| secs(now_us, *t) <= 2.0 * RATE_BASELINE_S);
-        let attitude = self.solution.and_then(|s| {
+        let attitude = self.carried(now_us).map(|(q, _)| q).and_then(|q| {
+            let s = self.solution?;
             let dt = secs(now_us, s.t_us);
-            if dt > HOLD_S {
-                return None;
-            }
-            let (w, sw) = rate_fresh.map_or((Vec3::zeros(), RATE_UNKNOWN_RAD_S), |(w, sw, _)| {
-                (w, sw.max())
-            });
-            let q = Quat::from_rotation_vector(&(w * dt))
-                .mul(&s.q)
-                .normalized()?
-                .canonical();
+            let sw = self.rate_at(now_us).map_or(0.0, |(_, sw)| sw);
             let sigma = core::array::from_fn(|i| carried_sigma(s.p[(i, i)], sw, dt));
             Some((q.to_array(), sigma))
         });
@@ -501,11 +529,50 @@ pub fn sun_agrees_with_field(
     }
 }
 
+/// The rotation vector of `d` (rad, the whole angle: at 30 °/s two solutions 2 s apart
+/// are 60° apart, where `2·vec(d)` would be 4.5 % short).
+fn rotation_vector(d: &Quat) -> Vec3 {
+    let d = d.canonical();
+    let s = d.v.norm();
+    if s < 1e-6 {
+        return d.v * 2.0;
+    }
+    d.v * (2.0 * libm::atan2f(s, d.w) / s)
+}
+
 /// 1σ of a solution of variance `p` carried `dt` s on a rate of 1σ `sw`: the two add,
 /// not in quadrature, as the rate was taken from this solution and errs with it (the
 /// carried error is `e (1 + dt/T) − e₀ dt/T` for a rate from `e₀` and `e` over `T`).
 fn carried_sigma(p: f32, sw: f32, dt: f32) -> f32 {
     libm::sqrtf(p) + sw * dt
+}
+
+/// The star solution as three directions, the tracker's axes, weighted so that their
+/// information is the tracker's (1/σ² about each of its axes).
+fn star_obs(cfg: &FilterConfig, s: &StarMeasurement) -> heapless::Vec<Obs, 3> {
+    let mut out = heapless::Vec::new();
+    let Some(q_t) = Quat::from_array(s.q_eci_to_tracker).normalized() else {
+        return out;
+    };
+    let c = mat3_from_rows(&cfg.star.dcm_body_to_tracker);
+    let a_body = c.transpose() * q_t.attitude_matrix();
+    let info: [f32; 3] = core::array::from_fn(|j| {
+        let sj = cfg.star.sigma_rad[j];
+        1.0 / (sj * sj)
+    });
+    let total = info[0] + info[1] + info[2];
+    for j in 0..3 {
+        // w_j with Σ_{k≠j} w_k = info_j: w_j = (Σ info)/2 − info_j.
+        let wj = (0.5 * total - info[j]).max(1e-6 * total);
+        let b = c.row(j).transpose();
+        let _ = out.push(Obs {
+            b,
+            r: a_body.transpose() * b,
+            sigma: 1.0 / libm::sqrtf(wj),
+            sensor: used::STAR,
+        });
+    }
+    out
 }
 
 /// A sun or magnetometer measurement as a body direction, with the 1σ a snapshot

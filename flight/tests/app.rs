@@ -340,8 +340,9 @@ fn imu_faults_send_the_application_gyroless_and_back() {
     r.ticks(1);
     assert_eq!(r.app.mode(), Mode::GyroLess);
     assert!(!r.app.filter().is_initialised());
-    // The star tracker alone fixes the attitude: each solution is a gyro-less one.
-    r.ticks(80);
+    // The star tracker alone fixes the attitude: each solution is a gyro-less one,
+    // carried between solutions once two rates from solutions 2 s apart agree.
+    r.ticks(200);
     let at = r.app.attitude_tm(r.now_us());
     assert_eq!(at.mode, Mode::GyroLess);
     assert_ne!(at.flags & flag::GYROLESS_ATTITUDE, 0, "{at:?}");
@@ -381,7 +382,7 @@ fn an_imu_that_never_starts_leaves_the_application_gyroless() {
     r.ticks(6);
     // Boot, then five failed start-ups (the limit).
     assert_eq!(r.app.mode(), Mode::GyroLess);
-    r.ticks(40);
+    r.ticks(200);
     let at = r.app.attitude_tm(r.now_us());
     assert!(angle_between(at.q, Q_TRUE) < 1e-4, "{at:?}");
     // It is started again while it does not answer.

@@ -178,8 +178,8 @@ fn false_suns_are_refused_without_an_attitude() {
     let sol = g.update(0, &cfg, &[good, fake], Some(&m), None);
     assert_eq!(g.false_sun().pair, 1);
     assert!(sol.is_some());
-    // With the star tracker in the set, a false Sun that passes the attitude-free
-    // checks is refused on its residual, and the solution is the true one.
+    // With a star solution on the same tick, a false Sun that passes the attitude-free
+    // checks is refused on its residual against it, and the solution is the tracker's.
     let star = ekf_core::StarMeasurement {
         q_eci_to_tracker: q.to_array(),
         t_us: 0,
@@ -189,6 +189,6 @@ fn false_suns_are_refused_without_an_attitude() {
         .update(0, &cfg, &[fake], Some(&m), Some(&star))
         .expect("solution");
     assert_eq!(g.false_sun().residual, 1);
-    assert_eq!(sol.sensors, used::MAG | used::STAR);
+    assert_eq!(sol.sensors, used::STAR);
     assert!(sol.q.error_from(&q).norm() < 1e-4);
 }

@@ -35,10 +35,10 @@ fn every_fault_is_survived_counted_and_recovered_from() {
     assert_eq!(row(&rows, "star stuck").rejected, 600);
     // 10° outliers are gated, every one of them.
     assert!(row(&rows, "star outlier 10°").gated >= none.gated + 590);
-    // A dead sun sensor times out at five polls in a row (5 Hz), then is tried once a
-    // second (`SUN_BACKOFF_AFTER`): 5 + 599 over 600 s; a blind one is gated.
+    // A dead sun sensor times out at 25 polls in a row (5 s at 5 Hz), then is tried
+    // once a second (`SUN_BACKOFF_AFTER`): 25 + 595 over 600 s; a blind one is gated.
     let dead = row(&rows, "sun sensor 1 dead").rejected;
-    assert!((600..=606).contains(&dead), "{dead}");
+    assert!((615..=625).contains(&dead), "{dead}");
     assert!(row(&rows, "sun sensor 1 blind").gated >= none.gated + 2000);
     // A torquer's field or a spike changes the field's strength: refused before the
     // filter (the torquer is on 2 s in 10: 20 % of 600 s at 20 Hz).

@@ -232,9 +232,9 @@ fn check(seen: &Seen, gps: &[u8]) -> Vec<String> {
             st.len()
         ));
     }
-    // The first two seconds of GyroLess poll the absent sun sensors until they back
-    // off (`SUN_BACKOFF_AFTER` failed exchanges, each with its time-outs): ticks run
-    // long there; after it the tick keeps its 50 ms.
+    // The first seconds of GyroLess poll the absent sun sensors until they back off
+    // (`SUN_BACKOFF_AFTER` failed exchanges, 5 s at 5 Hz, each with its time-outs):
+    // ticks run long there; after it the tick keeps its 50 ms.
     let gyroless_from = seen
         .modes
         .iter()
@@ -242,7 +242,7 @@ fn check(seen: &Seen, gps: &[u8]) -> Vec<String> {
         .map_or(u64::MAX, |&(t, _)| t);
     for w in st.windows(2) {
         let dt = (w[1].0 - w[0].0) as f64 * 1e-6;
-        let backing_off = (gyroless_from..gyroless_from + 2_000_000).contains(&w[1].0);
+        let backing_off = (gyroless_from..gyroless_from + 7_000_000).contains(&w[1].0);
         if (dt - 1.0).abs() > 0.06 && !backing_off {
             bad.push(format!("status packets {dt:.3} s apart at {} µs", w[1].0));
             break;
