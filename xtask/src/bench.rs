@@ -430,7 +430,7 @@ fn render_gyroless(g: &dyn Fn(&str) -> u64) -> String {
     for (name, key) in [
         ("a sun sensor and the magnetometer", "sun_mag"),
         (
-            "both sun sensors, the magnetometer, the star tracker",
+            "both sun sensors, the magnetometer, the star tracker (two solutions: the tracker's, then the sun and field set checked against it)",
             "full",
         ),
     ] {
