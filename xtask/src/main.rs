@@ -25,6 +25,7 @@
 
 mod bench;
 mod benchmarks_md;
+mod c_api;
 mod fuzz;
 mod layers;
 mod qemu_flight;
@@ -43,6 +44,7 @@ fn main() -> ExitCode {
         Some("qemu-flight") => qemu_flight::qemu_flight(std::env::args().any(|a| a == "--write")),
         Some("record-inputs") => bench::record_inputs(),
         Some("bench") => bench::bench(std::env::args().any(|a| a == "--check")),
+        Some("c-api") => c_api::c_api(std::env::args().any(|a| a == "--write")),
         Some("fuzz") => {
             let args: Vec<String> = std::env::args().skip(2).collect();
             let only = args
@@ -53,7 +55,7 @@ fn main() -> ExitCode {
         }
         _ => {
             eprintln!(
-                "usage: cargo xtask <layers|readme [--check]|size|qemu|qemu-flight [--write]|record-inputs|bench [--check]|fuzz [--runs N|--seconds S] [--target T]>\n  layers         no import circle in any crate; host-sim imports only lower layers (the order of src/lib.rs)\n  readme         the README's figures from BENCHMARKS.md (--check: fail if they differ)\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack (--write: its figures into BENCHMARKS.md)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
+                "usage: cargo xtask <layers|readme [--check]|size|qemu|qemu-flight [--write]|record-inputs|bench [--check]|c-api [--write]|fuzz [--runs N|--seconds S] [--target T]>\n  layers         no import circle in any crate; host-sim imports only lower layers (the order of src/lib.rs)\n  readme         the README's figures from BENCHMARKS.md (--check: fail if they differ)\n  size           flash/RAM of ekf-core and sensor-drivers per target, and the firmware image\n  qemu           run firmware-stm32's fixed-input example under qemu-system-arm (netduinoplus2)\n  qemu-flight    boot the release flight image on QEMU for 30 s of board time and check its telemetry, GPS commands and stack (--write: its figures into BENCHMARKS.md)\n  record-inputs  record the benchmark's thesis-4 inputs from host-sim\n  bench          instruction counts on Cortex-M4F and Cortex-M0 under QEMU -> BENCHMARKS.md\n  bench --check  fail if a count grew by more than 2 % over BENCHMARKS.md\n  c-api          the C header against cbindgen (--write: write it), the C test program, the API linked for Cortex-M4F\n  fuzz           run every cargo-fuzz target from its corpus (default 10 s each)"
             );
             return ExitCode::from(2);
         }
