@@ -95,7 +95,8 @@ pub struct AppConfig {
     pub star_lost_s: f32,
     /// Ticks between the housekeeping packets (sensors, health, status).
     pub housekeeping_every: u16,
-    /// IMU read faults in a row that send the application back to `WaitImu`.
+    /// IMU faults in a row (or failed start-ups in `WaitImu`) that stop the filter and
+    /// send the application gyro-less (`Mode::GyroLess`).
     pub imu_fault_limit: u16,
     /// Star-tracker clock minus board clock, s: the tracker's image time tags are
     /// moved onto the board clock with it.
