@@ -85,9 +85,9 @@ fn rows(m: &M3) -> [[f32; 3]; 3] {
     core::array::from_fn(|i| core::array::from_fn(|j| m[(i, j)] as f32))
 }
 
-/// The filter configuration the flight software carries for this scenario: the same
-/// datasheet figures the truth models use.
-pub fn filter_config(sc: &Scenario) -> FilterConfig {
+/// The datasheet figures of this scenario's sensors, as the flight software carries
+/// them: the same figures the truth models use.
+pub fn datasheet_figures(sc: &Scenario) -> DatasheetFigures {
     let correlated = (sc.sun_sensors.filter_correlated_deg > 0.0).then_some(CorrelatedFigures {
         deg_rms: sc.sun_sensors.filter_correlated_deg as f32,
         tau_s: sc.sun_sensors.filter_correlation_s as f32,
@@ -97,7 +97,7 @@ pub fn filter_config(sc: &Scenario) -> FilterConfig {
         noise: VectorNoise::DegRms(sc.sun_sensors.filter_sigma_deg as f32),
         correlated,
     };
-    let d = DatasheetFigures {
+    DatasheetFigures {
         gyro_arw: Arw::DegPerSqrtSecond(sc.gyro.arw_deg_sqrt_s as f32),
         gyro_rrw: Rrw::DegPerSecondPerSqrtSecond(sc.gyro.rrw_deg_s_sqrt_s as f32),
         gyro_initial_bias_deg_s: sc.gyro.initial_bias_deg_s.max(0.01) as f32,
@@ -123,8 +123,13 @@ pub fn filter_config(sc: &Scenario) -> FilterConfig {
             None,
         ],
         initial_attitude_deg: sc.filter.initial_attitude_deg as f32,
-    };
-    let mut cfg = FilterConfig::from_datasheet(&d);
+    }
+}
+
+/// The filter configuration the flight software carries for this scenario: its
+/// [`datasheet_figures`] and the scenario's filter settings.
+pub fn filter_config(sc: &Scenario) -> FilterConfig {
+    let mut cfg = FilterConfig::from_datasheet(&datasheet_figures(sc));
     cfg.gate_probability = sc.filter.gate_probability as f32;
     if sc.filter.gyro_calibration != GyroCalMode::Off {
         // Uniform bounds to 1σ; a bound of 0 still gets a sliver of uncertainty.
