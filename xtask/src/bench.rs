@@ -298,11 +298,29 @@ fn first_line(cmd: &mut Command) -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-/// Every figure: instruction counts per target (`m4.flight.step_mean`, …), stack and
-/// sizes.
-fn measure() -> Result<BTreeMap<String, u64>, String> {
+/// One target's instruction counts and worst step stack, from its built ELFs.
+fn measure_target(tag: &str, target: &str) -> Result<BTreeMap<String, u64>, String> {
+    let dir = root().join("target").join(target).join("flight");
     let mut all = BTreeMap::new();
-    for (tag, target, _) in TARGETS {
+    println!("counting instructions on {target} under QEMU …");
+    for (k, v) in counts(&dir.join("ekf-bench"))? {
+        if k != "calibration_ticks" {
+            all.insert(format!("{tag}.{k}"), v);
+        }
+    }
+    println!("measuring the worst stack of a step on {target} …");
+    all.insert(
+        format!("{tag}.stack_step"),
+        stack_probe(&dir.join("stack-probe"), tag)?,
+    );
+    Ok(all)
+}
+
+/// Every figure: instruction counts per target (`m4.flight.step_mean`, …), stack and
+/// sizes. The targets' QEMU runs go side by side: `-icount` makes every count a count
+/// of instructions, whatever else the machine runs.
+fn measure() -> Result<BTreeMap<String, u64>, String> {
+    for (_, target, _) in TARGETS {
         run(Command::new("cargo").args([
             "build",
             "--quiet",
@@ -313,18 +331,22 @@ fn measure() -> Result<BTreeMap<String, u64>, String> {
             "--target",
             target,
         ]))?;
-        let dir = root().join("target").join(target).join("flight");
-        println!("counting instructions on {target} under QEMU …");
-        for (k, v) in counts(&dir.join("ekf-bench"))? {
-            if k != "calibration_ticks" {
-                all.insert(format!("{tag}.{k}"), v);
-            }
-        }
-        println!("measuring the worst stack of a step on {target} …");
-        all.insert(
-            format!("{tag}.stack_step"),
-            stack_probe(&dir.join("stack-probe"), tag)?,
-        );
+    }
+    let per_target: Vec<Result<BTreeMap<String, u64>, String>> = std::thread::scope(|s| {
+        let runs: Vec<_> = TARGETS
+            .iter()
+            .map(|(tag, target, _)| s.spawn(move || measure_target(tag, target)))
+            .collect();
+        runs.into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err("a QEMU run panicked".into()))
+            })
+            .collect()
+    });
+    let mut all = BTreeMap::new();
+    for r in per_target {
+        all.extend(r?);
     }
     for (tag, target) in [
         ("m4", "thumbv7em-none-eabihf"),

@@ -111,6 +111,8 @@ def _as(a: Optional[np.ndarray], dtype: np.dtype, name: str) -> np.ndarray:
     if a is None:
         return np.zeros(0, dtype)
     a = np.asarray(a)
+    if a.dtype == dtype and a.ndim == 1:
+        return a
     if a.dtype.names is None:
         raise TypeError(f"{name}: expected a structured array of mekf's dtype, got {a.dtype}")
     missing = [f for f in dtype.names if f not in a.dtype.names and f != "tick_us"]
