@@ -286,15 +286,12 @@ fn figures(c: &EkfConfig) -> DatasheetFigures {
     }
 }
 
-/// Run `f` on filter `handle`.
-fn with_filter<R>(handle: u32, f: impl FnOnce(&mut Mekf) -> Result<R, EkfStatus>) -> EkfStatus
-where
-    R: Into<EkfStatus>,
-{
+/// Run `f` on filter `handle`: [`EKF_OK`], or the code `f` failed with.
+fn with_filter(handle: u32, f: impl FnOnce(&mut Mekf) -> Result<(), EkfStatus>) -> EkfStatus {
     critical_section::with(|cs| {
         let mut pool = POOL.borrow_ref_mut(cs);
         match pool.get_mut(handle as usize).and_then(Option::as_mut) {
-            Some(m) => f(m).map_or_else(|e| e, Into::into),
+            Some(m) => f(m).map_or_else(|e| e, |()| EKF_OK),
             None => EKF_E_HANDLE,
         }
     })
@@ -401,8 +398,7 @@ pub extern "C" fn ekf_init(
         return EKF_E_NULL;
     };
     with_filter(handle, |m| {
-        m.init(q.v, bias.v, t_us).map_err(|e| filter_code(&e))?;
-        Ok(EKF_OK)
+        m.init(q.v, bias.v, t_us).map_err(|e| filter_code(&e))
     })
 }
 
@@ -413,8 +409,7 @@ pub extern "C" fn ekf_init(
 pub extern "C" fn ekf_propagate(handle: u32, gyro: Option<&EkfVec3>, t_us: u64) -> EkfStatus {
     let Some(gyro) = gyro else { return EKF_E_NULL };
     with_filter(handle, |m| {
-        m.propagate(gyro.v, t_us).map_err(|e| filter_code(&e))?;
-        Ok(EKF_OK)
+        m.propagate(gyro.v, t_us).map_err(|e| filter_code(&e))
     })
 }
 
@@ -468,7 +463,7 @@ pub extern "C" fn ekf_update(
         if let Some(out) = report {
             *out = report_of(r);
         }
-        Ok(EKF_OK)
+        Ok(())
     })
 }
 
@@ -520,7 +515,7 @@ pub extern "C" fn ekf_estimate(handle: u32, out: Option<&mut EkfEstimate>) -> Ek
             rate_rad_s: e.rate_rad_s,
             sigma: e.sigma,
         };
-        Ok(EKF_OK)
+        Ok(())
     })
 }
 
@@ -555,7 +550,7 @@ pub extern "C" fn ekf_health(handle: u32, out: Option<&mut EkfHealth>) -> EkfSta
             initialised: u8::from(m.is_initialised()),
             trace_p: h.trace_p,
         };
-        Ok(EKF_OK)
+        Ok(())
     })
 }
 

@@ -41,6 +41,22 @@ pub(crate) struct StarRows {
     pub q: Vec<[f32; 4]>,
 }
 
+/// Refuse an array whose data does not start on its element's alignment (numpy makes
+/// such views of packed structured arrays; reading them would be undefined).
+fn aligned<T: numpy::Element, D: numpy::ndarray::Dimension>(
+    name: &str,
+    a: &numpy::PyReadonlyArray<'_, T, D>,
+) -> PyResult<()> {
+    use numpy::PyArrayMethods;
+    if a.data().is_aligned() {
+        Ok(())
+    } else {
+        Err(input_error(format!(
+            "{name}: not aligned; pass np.ascontiguousarray(x).copy()"
+        )))
+    }
+}
+
 pub(crate) fn rows3(
     name: &str,
     a: &PyReadonlyArray2<'_, f32>,
@@ -54,6 +70,7 @@ pub(crate) fn rows_n<const N: usize>(
     a: &PyReadonlyArray2<'_, f32>,
     n: usize,
 ) -> PyResult<Vec<[f32; N]>> {
+    aligned(name, a)?;
     let v = a.as_array();
     if v.nrows() != n || v.ncols() != N {
         return Err(input_error(format!(
@@ -72,6 +89,7 @@ pub(crate) fn col<T: Copy + numpy::Element>(
     a: &PyReadonlyArray1<'_, T>,
     n: usize,
 ) -> PyResult<Vec<T>> {
+    aligned(name, a)?;
     let v = a.as_array();
     if v.len() != n {
         return Err(input_error(format!(

@@ -132,3 +132,19 @@ def test_replay_refuses_unsorted_and_untyped_arrays():
         mekf.replay(gyro, stars, config=mekf.Config.thesis())
     with pytest.raises(TypeError):
         mekf.replay(np.zeros((10, 4)), config=mekf.Config.thesis())
+
+
+def test_packed_and_misaligned_inputs_are_copied_or_refused():
+    f = mekf.Mekf(mekf.Config.thesis())
+    f.init(truth(0.0), [0, 0, 0], 0)
+    # A user's packed dtype (fields at odd offsets), one row: copied into place.
+    packed = np.dtype([("t_us", "<u8"), ("slot", "u1"), ("dir_sensor", "<f4", (3,)), ("ref_eci", "<f4", (3,)), ("sigma_rad", "<f4")])
+    v = np.zeros(1, packed)
+    v["dir_sensor"] = v["ref_eci"] = [0.0, 0.0, 1.0]
+    assert f.update(vectors=v)["outcome"][0] in (mekf.FUSED, mekf.GATED)
+    # The extension module itself refuses a misaligned array rather than reading it.
+    raw = np.zeros(4 * 3 + 1, np.uint8)[1:].view(np.float32).reshape(1, 3)
+    cols = {"t_us": np.zeros(1, np.uint64), "slot": np.zeros(1, np.uint8), "dir_sensor": raw, "ref_eci": raw.copy(), "sigma_rad": np.zeros(1, np.float32)}
+    none = {"t_us": np.zeros(0, np.uint64), "q_eci_to_tracker": np.zeros((0, 4), np.float32)}
+    with pytest.raises(ValueError, match="not aligned"):
+        f._f.update(cols, none)

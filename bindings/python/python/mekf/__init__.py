@@ -51,11 +51,13 @@ __all__ = [
     "SENSOR_STAR",
 ]
 
+# The dtypes are aligned (``align=True``): every field starts on its own alignment.
+
 #: A gyro sample: time (µs) and rate (rad/s, body axes, bias included).
-GYRO_DTYPE = np.dtype([("t_us", "<u8"), ("rate", "<f4", (3,))])
+GYRO_DTYPE = np.dtype([("t_us", "<u8"), ("rate", "<f4", (3,))], align=True)
 #: A star-tracker solution: the tick that received it (µs), its image time (µs) and its
 #: quaternion ECI → tracker, scalar last.
-STAR_DTYPE = np.dtype([("tick_us", "<u8"), ("t_us", "<u8"), ("q_eci_to_tracker", "<f4", (4,))])
+STAR_DTYPE = np.dtype([("tick_us", "<u8"), ("t_us", "<u8"), ("q_eci_to_tracker", "<f4", (4,))], align=True)
 #: A vector measurement (sun sensor, magnetometer): time (µs), the sensor's slot in the
 #: configuration's ``vector_sensors``, the measured direction in the sensor frame (any
 #: non-zero length), the same direction in ECI from the on-board model, and its 1σ per
@@ -67,7 +69,8 @@ VECTOR_DTYPE = np.dtype(
         ("dir_sensor", "<f4", (3,)),
         ("ref_eci", "<f4", (3,)),
         ("sigma_rad", "<f4"),
-    ]
+    ],
+    align=True,
 )
 #: An estimate: the tick (µs), the filter's time (µs), attitude ECI → body (scalar last,
 #: q4 ≥ 0), gyro bias (rad/s), bias-corrected rate (rad/s) and 1σ (attitude about the
@@ -80,7 +83,8 @@ ESTIMATE_DTYPE = np.dtype(
         ("gyro_bias_rad_s", "<f4", (3,)),
         ("rate_rad_s", "<f4", (3,)),
         ("sigma", "<f4", (6,)),
-    ]
+    ],
+    align=True,
 )
 #: What became of one measurement: the tick (µs), its time (µs), the sensor (0 the star
 #: tracker, 1 + slot a vector sensor), the outcome (FUSED, GATED, INVALID, STARTED,
@@ -100,7 +104,8 @@ REPORT_DTYPE = np.dtype(
         ("innov", "<f4", (3,)),
         ("innov_var", "<f4", (3,)),
         ("age_s", "<f4"),
-    ]
+    ],
+    align=True,
 )
 #: The report's sensor number of the star tracker (a vector sensor is 1 + its slot).
 SENSOR_STAR = 0
@@ -127,9 +132,18 @@ def _as(a: Optional[np.ndarray], dtype: np.dtype, name: str) -> np.ndarray:
     return out
 
 
+def _column(x: np.ndarray) -> np.ndarray:
+    """``x`` contiguous and aligned (a copy when it is not)."""
+    x = np.ascontiguousarray(x)
+    if x.ctypes.data % x.dtype.alignment:
+        x = x.copy()
+    return x
+
+
 def _columns(a: np.ndarray) -> dict:
-    """The fields of a structured array as contiguous arrays (what _mekf reads)."""
-    return {f: np.ascontiguousarray(a[f]) for f in a.dtype.names}
+    """The fields of a structured array as contiguous, aligned arrays (what _mekf
+    reads)."""
+    return {f: _column(a[f]) for f in a.dtype.names}
 
 
 def _structured(cols: Mapping[str, Any], dtype: np.dtype) -> np.ndarray:
