@@ -24,11 +24,13 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent) if "__file__" in
 import basilisk_mekf as bm  # noqa: E402
 
 MINUTES = float(os.environ.get("MEKF_MINUTES", "30"))
+# Scored after the gyro bias has settled: from 300 s, or from half a shorter flight.
+FROM_S = min(300.0, MINUTES * 30.0)
 PLOT = os.environ.get("MEKF_PLOT", "basilisk_mekf.png")
 DEG = math.pi / 180
 
-# %% Fly both sensor sets on seed 1, scored from 300 s.
-runs = {name: bm.fly(sensors, 1, MINUTES * 60.0, 300.0) for name, sensors in [("star tracker", ("star",)), ("all sensors", ("star", "sun", "mag"))]}
+# %% Fly both sensor sets on seed 1.
+runs = {name: bm.fly(sensors, 1, MINUTES * 60.0, FROM_S) for name, sensors in [("star tracker", ("star",)), ("all sensors", ("star", "sun", "mag"))]}
 floor = bm.floor_for(bm.FIGURES)
 for name, f in runs.items():
     rms = f.rms_rad() / DEG
