@@ -13,7 +13,7 @@ REPO = pathlib.Path(__file__).resolve().parents[3]
 @pytest.fixture(scope="session")
 def host_sim():
     """A function running ``host-sim`` with arguments: the binary named by
-    ``MEKF_HOST_SIM`` (CI sets it to the test step's build), else ``cargo run`` in the
+    ``MEKF_HOST_SIM`` (e.g. target/debug/host-sim, the test build), else ``cargo run`` in the
     repository."""
     cmd = os.environ.get("MEKF_HOST_SIM")
     base = shlex.split(cmd) if cmd else ["cargo", "run", "-q", "--release", "-p", "host-sim", "--"]

@@ -12,7 +12,7 @@ settled):
   worse than the star tracker alone.
 
 Skipped when Basilisk (`pip install bsk`) is not installed, unless
-MEKF_REQUIRE_BASILISK is set (CI sets it).
+MEKF_REQUIRE_BASILISK is set.
 """
 
 import math
